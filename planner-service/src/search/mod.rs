@@ -1,0 +1,150 @@
+//! The planners and what they share: the [`Planner`] trait, the [`Problem`] they solve, the
+//! [`Budget`] they poll and the [`Solution`] they return (after OMPL's `solve(ptc)` and
+//! nav2's typed failures).
+//!
+//! Each planner lives in its own module: [`astar`] (8-connected grid A*), [`hybrid_astar`]
+//! (the paper's global planner). All use [`crate::collision::Env`] for every check, so all
+//! return paths under one contract (see [`crate::path_check`]).
+pub mod astar;
+pub mod hybrid_astar;
+
+use crate::collision::Env;
+use crate::error::PlanError;
+use crate::geom::Pose;
+use nomopp_proto::msg::PlannerKind;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The parts of a robot a planner needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotModel {
+    /// Disc radius, metres.
+    pub radius_m: f64,
+    /// Minimum turning radius, metres (ignored by grid A*).
+    pub min_turning_radius_m: f64,
+}
+
+impl Default for RobotModel {
+    fn default() -> Self {
+        RobotModel {
+            radius_m: nomopp_proto::msg::RobotParams::DEFAULT_RADIUS_M,
+            min_turning_radius_m: nomopp_proto::msg::RobotParams::DEFAULT_MIN_TURNING_RADIUS_M,
+        }
+    }
+}
+
+/// One planning query.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Problem {
+    /// Start pose.
+    pub start: Pose,
+    /// Goal pose.
+    pub goal: Pose,
+    /// The robot.
+    pub robot: RobotModel,
+}
+
+/// When to give up: a deadline and/or a cancel flag, polled every few hundred expansions.
+#[derive(Debug, Clone, Default)]
+pub struct Budget {
+    deadline: Option<Instant>,
+    limit_s: Option<f64>,
+    cancel: Option<Arc<AtomicBool>>,
+}
+
+impl Budget {
+    /// No limit at all.
+    pub fn unlimited() -> Self {
+        Budget::default()
+    }
+    /// A limit of `limit_s` seconds from now.
+    pub fn with_time_limit(limit_s: f64) -> Self {
+        let limit_s = limit_s.max(0.0);
+        Budget {
+            deadline: Some(Instant::now() + Duration::from_secs_f64(limit_s.min(1e9))),
+            limit_s: Some(limit_s),
+            cancel: None,
+        }
+    }
+    /// Adds a cancel flag: the search stops soon after it is set.
+    pub fn with_cancel(mut self, cancel: Arc<AtomicBool>) -> Self {
+        self.cancel = Some(cancel);
+        self
+    }
+    /// Whether the budget is spent (deadline passed or cancelled).
+    pub fn exhausted(&self) -> bool {
+        self.cancel.as_ref().is_some_and(|c| c.load(Ordering::Relaxed))
+            || self.deadline.is_some_and(|d| Instant::now() >= d)
+    }
+    /// The time limit, seconds, if any.
+    pub fn limit_s(&self) -> f64 {
+        self.limit_s.unwrap_or(f64::INFINITY)
+    }
+    /// The [`PlanError::Timeout`] to return once exhausted.
+    pub fn timeout(&self, expansions: u64) -> PlanError {
+        PlanError::Timeout { limit_s: self.limit_s(), expansions }
+    }
+}
+
+/// A found path.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution {
+    /// Poses from start to goal, consecutive ones at most `2*resolution` apart.
+    pub path: Vec<Pose>,
+    /// Length of `path`, metres.
+    pub length_m: f64,
+    /// Nodes expanded (popped from the open list) or samples drawn.
+    pub expansions: u64,
+}
+
+/// A planner: given a problem, an environment and a budget, a path or a typed failure.
+pub trait Planner: Send + Sync {
+    /// The wire name (`"astar"`, `"hybrid_astar"`, ...).
+    fn name(&self) -> &'static str;
+    /// Plans.
+    ///
+    /// # Errors
+    /// A [`PlanError`] naming why no path was returned.
+    fn plan(&self, problem: &Problem, env: &Env, budget: &Budget) -> Result<Solution, PlanError>;
+}
+
+/// The checks every planner makes first: start and goal inside the map, then clear of
+/// blocked cells for the robot's disc.
+///
+/// # Errors
+/// `OutOfBounds`, `StartBlocked` or `GoalBlocked`.
+pub fn check_endpoints(problem: &Problem, env: &Env) -> Result<(), PlanError> {
+    let g = env.grid();
+    for (which, p) in [("start", problem.start), ("goal", problem.goal)] {
+        if !g.contains(p.x, p.y) {
+            return Err(PlanError::OutOfBounds { which, x: p.x, y: p.y });
+        }
+    }
+    let r = problem.robot.radius_m;
+    if !(r.is_finite() && r >= 0.0) {
+        return Err(PlanError::Invalid(format!("robot radius {r} must be finite and not negative")));
+    }
+    let (s, t) = (problem.start, problem.goal);
+    if !env.disc_free(s.x, s.y, r) {
+        return Err(PlanError::StartBlocked { x: s.x, y: s.y });
+    }
+    if !env.disc_free(t.x, t.y, r) {
+        return Err(PlanError::GoalBlocked { x: t.x, y: t.y });
+    }
+    Ok(())
+}
+
+/// The planner for a wire name, with default parameters.
+///
+/// # Errors
+/// `PlanError::Invalid` for a planner this build does not have yet.
+pub fn planner_for(kind: PlannerKind) -> Result<Box<dyn Planner>, PlanError> {
+    match kind {
+        PlannerKind::Astar => Ok(Box::new(astar::GridAstar::default())),
+        PlannerKind::HybridAstar => Ok(Box::new(hybrid_astar::HybridAstar::default())),
+        PlannerKind::Rrt | PlannerKind::RrtStar => {
+            Err(PlanError::Invalid(format!("planner {kind} is not available yet")))
+        }
+    }
+}

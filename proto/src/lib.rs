@@ -1,0 +1,23 @@
+//! The nomopp wire contract, v1 (see `docs/protocol.md` and `shared/PROTOCOL.md`).
+//!
+//! This crate knows nothing about planning. It owns what crosses the network:
+//!
+//! # Layout
+//! - [`msg`]: the serde message types (`Map`, `Obstacle`, `RobotState`, `PlanRequest`,
+//!   `PlanResponse`, `Replan`), named as on the wire.
+//! - [`keys`]: one function per key expression, built from the prefix.
+//! - [`error`]: [`ErrorCode`] and the wire [`Error`] body of every failed query.
+//! - [`validate`]: decoding with size limits, NaN/infinity refusal and angle wrapping, so
+//!   that nothing malformed gets past the boundary.
+//! - `cli` (feature `cli`): zenoh's example-program flags, flattened by both binaries.
+#![deny(missing_docs)]
+
+pub mod error;
+pub mod keys;
+pub mod msg;
+pub mod validate;
+
+#[cfg(feature = "cli")]
+pub mod cli;
+
+pub use error::{Error, ErrorCode};

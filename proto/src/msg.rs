@@ -1,0 +1,319 @@
+//! Message types of the wire contract, named and shaped exactly as on the wire.
+//!
+//! Decoding raw bytes goes through [`crate::validate`], which adds size limits and refuses
+//! NaN or infinite numbers; these types alone only describe the shape. Unknown fields are
+//! ignored (serde's default), so clients may send more than we read.
+use serde::{Deserialize, Serialize};
+
+/// A robot pose in the map frame: metres and radians, `theta` in (-pi, pi].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Pose {
+    /// x in metres.
+    pub x: f64,
+    /// y in metres.
+    pub y: f64,
+    /// Heading in radians, (-pi, pi].
+    pub theta: f64,
+}
+
+impl Pose {
+    /// A pose from its three coordinates.
+    pub const fn new(x: f64, y: f64, theta: f64) -> Self {
+        Pose { x, y, theta }
+    }
+}
+
+/// A point in the map frame, metres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    /// x in metres.
+    pub x: f64,
+    /// y in metres.
+    pub y: f64,
+}
+
+/// An occupancy grid in the ROS `nav_msgs/OccupancyGrid` layout: `data[cy*width + cx]`,
+/// 0..49 free, 50..100 occupied, -1 unknown.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Map {
+    /// Cells along x.
+    pub width: u32,
+    /// Cells along y.
+    pub height: u32,
+    /// Cell edge in metres.
+    pub resolution: f64,
+    /// World position of the corner of cell (0, 0).
+    pub origin: Point,
+    /// Row-major cell values, `width * height` of them.
+    pub data: Vec<i8>,
+}
+
+/// A disc obstacle moving linearly: position at time t is `(x + vx*(t-stamp), y + vy*(t-stamp))`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Obstacle {
+    /// x at `stamp`, metres.
+    pub x: f64,
+    /// y at `stamp`, metres.
+    pub y: f64,
+    /// Disc radius, metres.
+    pub radius: f64,
+    /// Velocity along x, m/s.
+    pub vx: f64,
+    /// Velocity along y, m/s.
+    pub vy: f64,
+    /// Time of the observation, seconds on the world clock.
+    pub stamp: f64,
+}
+
+/// What a robot reports of itself.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotState {
+    /// The map the robot drives on.
+    pub map_id: String,
+    /// Where it is.
+    pub pose: Pose,
+    /// Its speed along the path, m/s.
+    pub speed: f64,
+    /// Time of the observation, seconds on the world clock.
+    pub stamp: f64,
+    /// The plan it is following, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan_id: Option<String>,
+}
+
+/// Robot parameters of a [`PlanRequest`]; each is optional on the wire and defaults to the
+/// value documented on [`RobotParams`] (nomopp extension: `allow_unknown` lives on the request).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct RobotParams {
+    /// Disc radius, metres. Default [`RobotParams::DEFAULT_RADIUS_M`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f64>,
+    /// Minimum turning radius, metres. Default [`RobotParams::DEFAULT_MIN_TURNING_RADIUS_M`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_turning_radius: Option<f64>,
+    /// Cruise speed, m/s. Default [`RobotParams::DEFAULT_SPEED_MPS`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed: Option<f64>,
+    /// Sensor range, metres. Default [`RobotParams::DEFAULT_SENSOR_RANGE_M`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor_range: Option<f64>,
+    /// Sensor field of view, degrees (total, centred on the heading). Default 360.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fov_deg: Option<f64>,
+}
+
+impl RobotParams {
+    /// Default disc radius: 0.3 m, the paper's case-study robot.
+    pub const DEFAULT_RADIUS_M: f64 = 0.3;
+    /// Default minimum turning radius: 1 m.
+    pub const DEFAULT_MIN_TURNING_RADIUS_M: f64 = 1.0;
+    /// Default speed: 1 m/s.
+    pub const DEFAULT_SPEED_MPS: f64 = 1.0;
+    /// Default sensor range: 10 m.
+    pub const DEFAULT_SENSOR_RANGE_M: f64 = 10.0;
+    /// Default field of view: all around.
+    pub const DEFAULT_FOV_DEG: f64 = 360.0;
+
+    /// Radius with its default applied.
+    pub fn radius_m(&self) -> f64 {
+        self.radius.unwrap_or(Self::DEFAULT_RADIUS_M)
+    }
+    /// Minimum turning radius with its default applied.
+    pub fn min_turning_radius_m(&self) -> f64 {
+        self.min_turning_radius.unwrap_or(Self::DEFAULT_MIN_TURNING_RADIUS_M)
+    }
+    /// Speed with its default applied.
+    pub fn speed_mps(&self) -> f64 {
+        self.speed.unwrap_or(Self::DEFAULT_SPEED_MPS)
+    }
+    /// Sensor range with its default applied.
+    pub fn sensor_range_m(&self) -> f64 {
+        self.sensor_range.unwrap_or(Self::DEFAULT_SENSOR_RANGE_M)
+    }
+    /// Field of view with its default applied.
+    pub fn fov_deg(&self) -> f64 {
+        self.fov_deg.unwrap_or(Self::DEFAULT_FOV_DEG)
+    }
+}
+
+/// Planner names, as on the wire.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlannerKind {
+    /// The paper's global planner (default).
+    #[default]
+    HybridAstar,
+    /// 8-connected grid A*.
+    Astar,
+    /// RRT with Dubins steering.
+    Rrt,
+    /// RRT* with Dubins steering.
+    RrtStar,
+}
+
+impl PlannerKind {
+    /// The wire spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlannerKind::HybridAstar => "hybrid_astar",
+            PlannerKind::Astar => "astar",
+            PlannerKind::Rrt => "rrt",
+            PlannerKind::RrtStar => "rrt_star",
+        }
+    }
+}
+
+impl std::str::FromStr for PlannerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "hybrid_astar" => Ok(PlannerKind::HybridAstar),
+            "astar" => Ok(PlannerKind::Astar),
+            "rrt" => Ok(PlannerKind::Rrt),
+            "rrt_star" => Ok(PlannerKind::RrtStar),
+            other => Err(format!(
+                "unknown planner {other:?} (expected hybrid_astar, astar, rrt or rrt_star)"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for PlannerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+fn default_true() -> bool {
+    true
+}
+
+/// A plan query: the payload of a get on `{p}/plan/{robot_id}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanRequest {
+    /// Which map to plan on.
+    pub map_id: String,
+    /// Start pose.
+    pub start: Pose,
+    /// Goal pose.
+    pub goal: Pose,
+    /// Which planner; default `hybrid_astar`.
+    #[serde(default)]
+    pub planner: PlannerKind,
+    /// Robot parameters; each defaults as documented on [`RobotParams`].
+    #[serde(default)]
+    pub robot: RobotParams,
+    /// Time limit in seconds; the service clamps it to its ceiling.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_limit_s: Option<f64>,
+    /// Whether the service watches this plan and pushes Replans. Default true.
+    #[serde(default = "default_true")]
+    pub track: bool,
+    /// nomopp extension: treat unknown cells (-1) as free. Default false.
+    #[serde(default)]
+    pub allow_unknown: bool,
+    /// nomopp extension: seed for the sampling planners (`rrt`, `rrt_star`). Default 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+}
+
+/// The answer to a successful plan query.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanResponse {
+    /// Identifier of this plan (unique per service instance).
+    pub plan_id: String,
+    /// The robot the plan is for (the last chunk of the query key).
+    pub robot_id: String,
+    /// The map it was planned on.
+    pub map_id: String,
+    /// The planner that produced it.
+    pub planner: String,
+    /// Poses from start to goal, at most `2*resolution` apart.
+    pub path: Vec<Pose>,
+    /// Path length in metres (in cells for `plan --scen`).
+    pub length: f64,
+    /// Wall time spent planning, seconds.
+    pub planning_time_s: f64,
+    /// Search expansions (nodes popped, or samples drawn for RRT).
+    pub expansions: u64,
+}
+
+/// Action of a [`Replan`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReplanAction {
+    /// Follow the new path.
+    Follow,
+    /// Hold position for `wait_s`, then go on.
+    Wait,
+    /// Stop until told otherwise.
+    Stop,
+}
+
+/// Why a [`Replan`] was sent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReplanReason {
+    /// `predicted_collision`, `map_changed`, `blocked`, `resume`, ...
+    pub kind: String,
+    /// The obstacle (or robot) predicted to collide.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obstacle_id: Option<String>,
+    /// Predicted point of contact.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at: Option<Point>,
+    /// Seconds from the triggering update to the predicted contact.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_to_collision_s: Option<f64>,
+}
+
+/// A pushed change to a tracked plan, on `{p}/robots/{robot_id}/replan`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Replan {
+    /// The robot.
+    pub robot_id: String,
+    /// The plan being revised.
+    pub plan_id: String,
+    /// Revision number, 1 for the first replan of a plan.
+    pub revision: u32,
+    /// What to do.
+    pub action: ReplanAction,
+    /// Why.
+    pub reason: ReplanReason,
+    /// First replaced index of the previous revision's path.
+    pub from_index: u32,
+    /// Last replaced index of the previous revision's path.
+    pub rejoin_index: u32,
+    /// Replaces `path[from_index..=rejoin_index]`.
+    pub subpath: Vec<Pose>,
+    /// The whole path to follow from now on.
+    pub path: Vec<Pose>,
+    /// Seconds to wait, with `wait`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wait_s: Option<f64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plan_request_defaults_apply() {
+        let r: PlanRequest = serde_json::from_str(
+            r#"{"map_id":"m","start":{"x":1,"y":2,"theta":0},"goal":{"x":3,"y":4,"theta":1},"extra":7}"#,
+        )
+        .unwrap();
+        assert_eq!(r.planner, PlannerKind::HybridAstar);
+        assert!(r.track);
+        assert_eq!(r.robot.radius_m(), RobotParams::DEFAULT_RADIUS_M);
+        assert_eq!(r.time_limit_s, None);
+    }
+
+    #[test]
+    fn planner_names_match_the_wire() {
+        for k in [PlannerKind::HybridAstar, PlannerKind::Astar, PlannerKind::Rrt, PlannerKind::RrtStar] {
+            assert_eq!(serde_json::to_string(&k).unwrap(), format!("\"{}\"", k.as_str()));
+            assert_eq!(k.as_str().parse::<PlannerKind>().unwrap(), k);
+        }
+        assert!("dijkstra".parse::<PlannerKind>().is_err());
+    }
+}

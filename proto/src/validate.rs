@@ -1,0 +1,278 @@
+//! Decoding at the boundary: size limits, finite numbers, ranges and angle wrapping.
+//!
+//! Every payload that arrives over the network goes through one of the `decode_*`
+//! functions. Each returns either a value that the rest of the system may trust (finite
+//! numbers, angles in (-pi, pi], sizes under [`Limits`]) or an `invalid_request` [`Error`]
+//! whose message names the field.
+use crate::error::Error;
+use crate::msg::{Map, Obstacle, PlanRequest, Pose, RobotState};
+use serde::de::DeserializeOwned;
+use std::f64::consts::PI;
+
+/// Size limits on what arrives over the network. Defaults suit maps of up to 4000 x 4000
+/// cells sent as JSON.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// Largest payload accepted, bytes.
+    pub max_payload_bytes: usize,
+    /// Largest map, cells (`width * height`).
+    pub max_map_cells: u64,
+    /// Most obstacles held per map; updates for new obstacles beyond it are dropped.
+    pub max_obstacles_per_map: usize,
+    /// Longest path accepted or produced, poses.
+    pub max_path_poses: usize,
+    /// Most maps held at once.
+    pub max_maps: usize,
+    /// Most robots tracked at once.
+    pub max_robots: usize,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_payload_bytes: 64 * 1024 * 1024,
+            max_map_cells: 16_000_000,
+            max_obstacles_per_map: 4096,
+            max_path_poses: 200_000,
+            max_maps: 64,
+            max_robots: 1024,
+        }
+    }
+}
+
+/// Wraps an angle into (-pi, pi].
+pub fn wrap_angle(a: f64) -> f64 {
+    let mut w = a.rem_euclid(2.0 * PI);
+    if w > PI {
+        w -= 2.0 * PI;
+    }
+    // rem_euclid maps -pi to pi already; keep pi, never -pi.
+    if w <= -PI {
+        w += 2.0 * PI;
+    }
+    w
+}
+
+fn finite(name: &str, v: f64) -> Result<f64, Error> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(Error::invalid(format!("{name} must be a finite number")))
+    }
+}
+
+fn positive(name: &str, v: f64) -> Result<f64, Error> {
+    finite(name, v)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(Error::invalid(format!("{name} must be positive, got {v}")))
+    }
+}
+
+fn non_negative(name: &str, v: f64) -> Result<f64, Error> {
+    finite(name, v)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(Error::invalid(format!("{name} must not be negative, got {v}")))
+    }
+}
+
+fn check_id(name: &str, id: &str) -> Result<(), Error> {
+    if crate::keys::valid_id(id) {
+        Ok(())
+    } else {
+        Err(Error::invalid(format!(
+            "{name} {id:?} is not a valid key chunk (1..={} bytes, no / * $ ? # @ or spaces)",
+            crate::keys::MAX_ID_LEN
+        )))
+    }
+}
+
+/// Parses JSON under a byte limit. serde_json refuses NaN and infinity literals already;
+/// numbers too large for f64 are refused as well.
+pub fn decode_json<T: DeserializeOwned>(bytes: &[u8], limits: &Limits, what: &str) -> Result<T, Error> {
+    if bytes.len() > limits.max_payload_bytes {
+        return Err(Error::invalid(format!(
+            "{what} payload is {} bytes, over the limit of {}",
+            bytes.len(),
+            limits.max_payload_bytes
+        )));
+    }
+    serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("{what}: {e}")))
+}
+
+/// Checks a pose's numbers and wraps its angle.
+pub fn check_pose(name: &str, p: Pose) -> Result<Pose, Error> {
+    Ok(Pose {
+        x: finite(&format!("{name}.x"), p.x)?,
+        y: finite(&format!("{name}.y"), p.y)?,
+        theta: wrap_angle(finite(&format!("{name}.theta"), p.theta)?),
+    })
+}
+
+/// Checks a map: positive finite resolution, finite origin, data length matching
+/// `width * height` within [`Limits::max_map_cells`], and values in -1..=100.
+pub fn check_map(map: &Map, limits: &Limits) -> Result<(), Error> {
+    if map.width == 0 || map.height == 0 {
+        return Err(Error::invalid("map width and height must be at least 1"));
+    }
+    let cells = map.width as u64 * map.height as u64;
+    if cells > limits.max_map_cells {
+        return Err(Error::invalid(format!(
+            "map has {cells} cells, over the limit of {}",
+            limits.max_map_cells
+        )));
+    }
+    positive("resolution", map.resolution)?;
+    finite("origin.x", map.origin.x)?;
+    finite("origin.y", map.origin.y)?;
+    if map.data.len() as u64 != cells {
+        return Err(Error::invalid(format!(
+            "map data has {} values, width*height is {cells}",
+            map.data.len()
+        )));
+    }
+    if let Some((i, v)) = map.data.iter().enumerate().find(|(_, v)| **v < -1 || **v > 100) {
+        return Err(Error::invalid(format!("map data[{i}] = {v} is outside -1..=100")));
+    }
+    Ok(())
+}
+
+/// Decodes and checks a Map payload.
+pub fn decode_map(bytes: &[u8], limits: &Limits) -> Result<Map, Error> {
+    let map: Map = decode_json(bytes, limits, "Map")?;
+    check_map(&map, limits)?;
+    Ok(map)
+}
+
+/// Checks an obstacle's numbers: finite, radius positive.
+pub fn check_obstacle(o: &Obstacle) -> Result<(), Error> {
+    finite("x", o.x)?;
+    finite("y", o.y)?;
+    positive("radius", o.radius)?;
+    finite("vx", o.vx)?;
+    finite("vy", o.vy)?;
+    finite("stamp", o.stamp)?;
+    Ok(())
+}
+
+/// Decodes and checks an Obstacle payload.
+pub fn decode_obstacle(bytes: &[u8], limits: &Limits) -> Result<Obstacle, Error> {
+    let o: Obstacle = decode_json(bytes, limits, "Obstacle")?;
+    check_obstacle(&o)?;
+    Ok(o)
+}
+
+/// Decodes and checks a RobotState payload (angle wrapped).
+pub fn decode_robot_state(bytes: &[u8], limits: &Limits) -> Result<RobotState, Error> {
+    let mut s: RobotState = decode_json(bytes, limits, "RobotState")?;
+    check_id("map_id", &s.map_id)?;
+    s.pose = check_pose("pose", s.pose)?;
+    non_negative("speed", s.speed)?;
+    finite("stamp", s.stamp)?;
+    Ok(s)
+}
+
+/// Checks a plan request's numbers and ids, wrapping its angles.
+pub fn check_plan_request(mut r: PlanRequest) -> Result<PlanRequest, Error> {
+    check_id("map_id", &r.map_id)?;
+    r.start = check_pose("start", r.start)?;
+    r.goal = check_pose("goal", r.goal)?;
+    let p = &r.robot;
+    if let Some(v) = p.radius {
+        non_negative("robot.radius", v)?;
+    }
+    if let Some(v) = p.min_turning_radius {
+        positive("robot.min_turning_radius", v)?;
+    }
+    if let Some(v) = p.speed {
+        positive("robot.speed", v)?;
+    }
+    if let Some(v) = p.sensor_range {
+        non_negative("robot.sensor_range", v)?;
+    }
+    if let Some(v) = p.fov_deg {
+        positive("robot.fov_deg", v)?;
+        if v > 360.0 {
+            return Err(Error::invalid(format!("robot.fov_deg must be at most 360, got {v}")));
+        }
+    }
+    if let Some(v) = r.time_limit_s {
+        positive("time_limit_s", v)?;
+    }
+    Ok(r)
+}
+
+/// Decodes and checks a PlanRequest payload.
+pub fn decode_plan_request(bytes: &[u8], limits: &Limits) -> Result<PlanRequest, Error> {
+    check_plan_request(decode_json(bytes, limits, "PlanRequest")?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ErrorCode;
+
+    #[test]
+    fn angles_wrap_into_the_half_open_interval() {
+        assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
+        assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
+        assert!((wrap_angle(-3.0 * PI / 2.0) - PI / 2.0).abs() < 1e-12);
+        assert_eq!(wrap_angle(0.25), 0.25);
+        for k in -20..20 {
+            let w = wrap_angle(k as f64 * 0.7);
+            assert!(w > -PI && w <= PI);
+        }
+    }
+
+    #[test]
+    fn bad_requests_name_the_field() {
+        let l = Limits::default();
+        let e = decode_plan_request(br#"{"map_id":"m","start":{"x":1,"y":2},"goal":{"x":0,"y":0,"theta":0}}"#, &l)
+            .unwrap_err();
+        assert_eq!(e.code, ErrorCode::InvalidRequest);
+        assert!(e.message.contains("theta"), "{}", e.message);
+        let e = decode_plan_request(
+            br#"{"map_id":"m","start":{"x":1e999,"y":2,"theta":0},"goal":{"x":0,"y":0,"theta":0}}"#,
+            &l,
+        )
+        .unwrap_err();
+        assert_eq!(e.code, ErrorCode::InvalidRequest);
+        let e = decode_plan_request(
+            br#"{"map_id":"m/x","start":{"x":1,"y":2,"theta":0},"goal":{"x":0,"y":0,"theta":0}}"#,
+            &l,
+        )
+        .unwrap_err();
+        assert!(e.message.contains("map_id"));
+        let e = decode_plan_request(
+            br#"{"map_id":"m","start":{"x":1,"y":2,"theta":0},"goal":{"x":0,"y":0,"theta":0},"robot":{"radius":-1}}"#,
+            &l,
+        )
+        .unwrap_err();
+        assert!(e.message.contains("robot.radius"));
+    }
+
+    #[test]
+    fn oversized_payloads_are_refused_before_parsing() {
+        let l = Limits { max_payload_bytes: 10, ..Limits::default() };
+        let e = decode_map(b"{\"width\": 1000000000000}", &l).unwrap_err();
+        assert!(e.message.contains("over the limit"));
+    }
+
+    #[test]
+    fn maps_must_be_consistent() {
+        let l = Limits::default();
+        let ok = br#"{"width":2,"height":1,"resolution":0.5,"origin":{"x":0,"y":0},"data":[0,100]}"#;
+        assert!(decode_map(ok, &l).is_ok());
+        let short = br#"{"width":2,"height":2,"resolution":0.5,"origin":{"x":0,"y":0},"data":[0,100]}"#;
+        assert!(decode_map(short, &l).unwrap_err().message.contains("width*height"));
+        let badv = br#"{"width":2,"height":1,"resolution":0.5,"origin":{"x":0,"y":0},"data":[0,101]}"#;
+        assert!(decode_map(badv, &l).unwrap_err().message.contains("data[1]"));
+        let badr = br#"{"width":2,"height":1,"resolution":0,"origin":{"x":0,"y":0},"data":[0,1]}"#;
+        assert!(decode_map(badr, &l).unwrap_err().message.contains("resolution"));
+        let big = Limits { max_map_cells: 1, ..l };
+        assert!(decode_map(ok, &big).unwrap_err().message.contains("cells"));
+    }
+}
