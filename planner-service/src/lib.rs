@@ -11,6 +11,8 @@
 //! - [`collision`]: the one disc-against-cells check every planner uses ([`collision::Env`]).
 //! - [`search`]: the [`search::Planner`] trait and the planners: grid A*, Hybrid-A*.
 //! - [`path_check`]: an independent checker of the path contract, for tests.
+//! - [`predict`]: motion in message time and closed-form first contact of two discs.
+//! - [`sensing`]: sensor range and field of view.
 //! - [`error`]: [`error::PlanError`], one variant per wire error code.
 //! - [`cli`]: the `planner-service plan` command.
 //! - `service` (feature `service`): `planner-service serve`.
@@ -22,7 +24,9 @@ pub mod error;
 pub mod geom;
 pub mod grid;
 pub mod path_check;
+pub mod predict;
 pub mod search;
+pub mod sensing;
 
 #[cfg(feature = "service")]
 pub mod service;

@@ -1,0 +1,308 @@
+//! Motion in message time and the first predicted contact between two discs.
+//!
+//! Everything here is a pure function of its arguments: times are `stamp`s on the world's
+//! clock (the simulator's, or the robots' shared one), passed in by the caller, never read
+//! from a clock. This is what makes prediction deterministic and testable.
+//!
+//! A [`Trajectory`] is a disc whose centre moves piecewise linearly in time: a robot driving
+//! its path at constant speed (one knot per path pose, parked at the goal afterwards), or an
+//! obstacle moving on a straight line (the contract's `x + vx*(t - stamp)`). Between two
+//! consecutive knots of either trajectory both move linearly, so their relative position is
+//! `D + W*tau` and the discs touch when `|D + W*tau| = ra + rb`: a quadratic in `tau`, solved
+//! in closed form per interval. This is the paper's equations 7-10 (intersection of two
+//! straight motions) generalised to discs with radii and to paths with many segments.
+use crate::geom::Pose;
+
+/// A disc moving piecewise linearly in time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    /// `(t, x, y)` knots, strictly increasing in `t`; at least one.
+    knots: Vec<(f64, f64, f64)>,
+    /// Velocity before the first knot.
+    v_before: (f64, f64),
+    /// Velocity after the last knot.
+    v_after: (f64, f64),
+    /// Disc radius, metres.
+    pub radius: f64,
+}
+
+/// A predicted contact.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    /// World time of first contact.
+    pub t: f64,
+    /// Centre of the first disc then.
+    pub a: (f64, f64),
+    /// Centre of the second disc then.
+    pub b: (f64, f64),
+}
+
+impl Contact {
+    /// The contact point, on the line between the centres, weighted by the radii.
+    pub fn point(&self, ra: f64, rb: f64) -> (f64, f64) {
+        let w = if ra + rb > 0.0 { ra / (ra + rb) } else { 0.5 };
+        (self.a.0 + w * (self.b.0 - self.a.0), self.a.1 + w * (self.b.1 - self.a.1))
+    }
+}
+
+impl Trajectory {
+    /// An obstacle at `(x, y)` at `stamp` moving with constant velocity `(vx, vy)` for ever
+    /// (before and after `stamp`).
+    pub fn linear(x: f64, y: f64, vx: f64, vy: f64, stamp: f64, radius: f64) -> Self {
+        Trajectory { knots: vec![(stamp, x, y)], v_before: (vx, vy), v_after: (vx, vy), radius }
+    }
+
+    /// A disc standing still at `(x, y)`.
+    pub fn stationary(x: f64, y: f64, radius: f64) -> Self {
+        Self::linear(x, y, 0.0, 0.0, 0.0, radius)
+    }
+
+    /// A robot at arc length `s0` along `path` at time `t0`, driving the rest of it at
+    /// `speed` and then parked at the last pose. Standing still at `s0` if `speed <= 0`.
+    pub fn along_path(path: &[Pose], s0: f64, t0: f64, speed: f64, radius: f64) -> Self {
+        let mut knots = Vec::new();
+        if path.is_empty() {
+            return Self::stationary(0.0, 0.0, radius);
+        }
+        let (x0, y0, i0) = point_at_arc_length(path, s0);
+        knots.push((t0, x0, y0));
+        if speed > 0.0 {
+            let mut t = t0;
+            let (mut px, mut py) = (x0, y0);
+            for p in &path[i0 + 1..] {
+                let d = (p.x - px).hypot(p.y - py);
+                if d <= 1e-12 {
+                    continue;
+                }
+                t += d / speed;
+                knots.push((t, p.x, p.y));
+                px = p.x;
+                py = p.y;
+            }
+        }
+        Trajectory { knots, v_before: (0.0, 0.0), v_after: (0.0, 0.0), radius }
+    }
+
+    /// Centre at time `t`.
+    pub fn position(&self, t: f64) -> (f64, f64) {
+        let k = &self.knots;
+        let first = k[0];
+        if t <= first.0 {
+            return (first.1 + self.v_before.0 * (t - first.0), first.2 + self.v_before.1 * (t - first.0));
+        }
+        let last = k[k.len() - 1];
+        if t >= last.0 {
+            return (last.1 + self.v_after.0 * (t - last.0), last.2 + self.v_after.1 * (t - last.0));
+        }
+        let i = k.partition_point(|kn| kn.0 <= t) - 1;
+        let (a, b) = (k[i], k[i + 1]);
+        let w = (t - a.0) / (b.0 - a.0);
+        (a.1 + w * (b.1 - a.1), a.2 + w * (b.2 - a.2))
+    }
+
+    /// Velocity on the piece that starts at `t` (right derivative).
+    fn velocity_after(&self, t: f64) -> (f64, f64) {
+        let k = &self.knots;
+        if t < k[0].0 {
+            return self.v_before;
+        }
+        let i = k.partition_point(|kn| kn.0 <= t);
+        if i >= k.len() {
+            return self.v_after;
+        }
+        let (a, b) = (k[i - 1], k[i]);
+        ((b.1 - a.1) / (b.0 - a.0), (b.2 - a.2) / (b.0 - a.0))
+    }
+
+    /// Times of the knots.
+    fn knot_times(&self) -> impl Iterator<Item = f64> + '_ {
+        self.knots.iter().map(|k| k.0)
+    }
+
+    /// Time of the last knot (for a robot: when it reaches the end of its path).
+    pub fn end_time(&self) -> f64 {
+        self.knots[self.knots.len() - 1].0
+    }
+}
+
+/// Smallest `tau` in `[0, len]` with `|d + w*tau| <= r`, if any.
+fn first_root(d: (f64, f64), w: (f64, f64), r: f64, len: f64) -> Option<f64> {
+    let c = d.0 * d.0 + d.1 * d.1 - r * r;
+    if c <= 0.0 {
+        return Some(0.0);
+    }
+    let a = w.0 * w.0 + w.1 * w.1;
+    let b = d.0 * w.0 + d.1 * w.1; // half the linear coefficient
+    if a <= 1e-18 || b >= 0.0 {
+        return None; // not moving relative to each other, or moving apart
+    }
+    let disc = b * b - a * c;
+    if disc < 0.0 {
+        return None;
+    }
+    // The smaller root, written to avoid cancellation: c / (-b + sqrt(disc)).
+    let tau = c / (-b + disc.sqrt());
+    (tau <= len).then_some(tau)
+}
+
+/// The first time in `[t_from, t_to]` at which the discs of `a` and `b` overlap (touch or
+/// interpenetrate), or `None`.
+pub fn first_contact(a: &Trajectory, b: &Trajectory, t_from: f64, t_to: f64) -> Option<Contact> {
+    if !(t_to >= t_from) {
+        return None;
+    }
+    let r = a.radius + b.radius;
+    let mut cuts: Vec<f64> = a
+        .knot_times()
+        .chain(b.knot_times())
+        .filter(|t| *t > t_from && *t < t_to)
+        .collect();
+    cuts.push(t_to);
+    cuts.sort_by(f64::total_cmp);
+    let mut t0 = t_from;
+    for t1 in cuts {
+        if t1 <= t0 {
+            continue;
+        }
+        let (pa, pb) = (a.position(t0), b.position(t0));
+        let (va, vb) = (a.velocity_after(t0), b.velocity_after(t0));
+        let d = (pa.0 - pb.0, pa.1 - pb.1);
+        let w = (va.0 - vb.0, va.1 - vb.1);
+        if let Some(tau) = first_root(d, w, r, t1 - t0) {
+            let t = t0 + tau;
+            return Some(Contact { t, a: a.position(t), b: b.position(t) });
+        }
+        t0 = t1;
+    }
+    // A zero-length window: check the instant itself.
+    if t_from == t_to {
+        let (pa, pb) = (a.position(t_from), b.position(t_from));
+        if (pa.0 - pb.0).hypot(pa.1 - pb.1) <= r {
+            return Some(Contact { t: t_from, a: pa, b: pb });
+        }
+    }
+    None
+}
+
+/// The point at arc length `s` along `path` (clamped to its ends) and the index of the pose
+/// that starts the segment holding it.
+pub fn point_at_arc_length(path: &[Pose], s: f64) -> (f64, f64, usize) {
+    let mut left = s.max(0.0);
+    for i in 0..path.len().saturating_sub(1) {
+        let (p, q) = (path[i], path[i + 1]);
+        let d = (q.x - p.x).hypot(q.y - p.y);
+        if left <= d {
+            let w = if d > 0.0 { left / d } else { 0.0 };
+            return (p.x + w * (q.x - p.x), p.y + w * (q.y - p.y), i);
+        }
+        left -= d;
+    }
+    let last = path.len().saturating_sub(1);
+    path.get(last).map_or((0.0, 0.0, 0), |p| (p.x, p.y, last))
+}
+
+/// Projects `(x, y)` onto `path`, searching segments `from_index..` (a robot does not drive
+/// backwards along its plan): returns `(arc length, segment index, distance off the path)`.
+pub fn project_onto_path(path: &[Pose], x: f64, y: f64, from_index: usize) -> (f64, usize, f64) {
+    let mut s_before = 0.0;
+    for i in 0..from_index.min(path.len().saturating_sub(1)) {
+        s_before += (path[i + 1].x - path[i].x).hypot(path[i + 1].y - path[i].y);
+    }
+    let mut best = (s_before, from_index.min(path.len().saturating_sub(1)), f64::INFINITY);
+    let mut s = s_before;
+    for i in from_index..path.len().saturating_sub(1) {
+        let (p, q) = (path[i], path[i + 1]);
+        let (ux, uy) = (q.x - p.x, q.y - p.y);
+        let l2 = ux * ux + uy * uy;
+        let t = if l2 > 0.0 { (((x - p.x) * ux + (y - p.y) * uy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+        let d = (x - (p.x + t * ux)).hypot(y - (p.y + t * uy));
+        if d < best.2 {
+            best = (s + t * l2.sqrt(), i, d);
+        }
+        s += l2.sqrt();
+    }
+    if path.len() == 1 {
+        best.2 = (x - path[0].x).hypot(y - path[0].y);
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stepped_first_contact(a: &Trajectory, b: &Trajectory, t_from: f64, t_to: f64) -> Option<f64> {
+        let n = 200_000;
+        (0..=n).map(|k| t_from + (t_to - t_from) * k as f64 / n as f64).find(|t| {
+            let (pa, pb) = (a.position(*t), b.position(*t));
+            (pa.0 - pb.0).hypot(pa.1 - pb.1) <= a.radius + b.radius
+        })
+    }
+
+    #[test]
+    fn head_on_discs_meet_when_the_gap_closes() {
+        // Robot at x=0 driving +x at 1 m/s, obstacle at x=10 driving -x at 1 m/s; radii 0.5 each.
+        let path: Vec<Pose> = (0..=20).map(|i| Pose::new(i as f64, 0.0, 0.0)).collect();
+        let robot = Trajectory::along_path(&path, 0.0, 100.0, 1.0, 0.5);
+        let obst = Trajectory::linear(10.0, 0.0, -1.0, 0.0, 100.0, 0.5);
+        let c = first_contact(&robot, &obst, 100.0, 130.0).unwrap();
+        assert!((c.t - 104.5).abs() < 1e-9, "{}", c.t);
+        assert!((c.point(0.5, 0.5).0 - 5.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn parallel_far_motion_never_meets() {
+        let path: Vec<Pose> = (0..=20).map(|i| Pose::new(i as f64, 0.0, 0.0)).collect();
+        let robot = Trajectory::along_path(&path, 0.0, 0.0, 1.0, 0.3);
+        let obst = Trajectory::linear(0.0, 2.0, 1.0, 0.0, 0.0, 0.3);
+        assert_eq!(first_contact(&robot, &obst, 0.0, 60.0), None);
+    }
+
+    #[test]
+    fn a_parked_robot_is_still_hit_after_its_path_ends() {
+        let path = vec![Pose::new(0.0, 0.0, 0.0), Pose::new(1.0, 0.0, 0.0)];
+        let robot = Trajectory::along_path(&path, 0.0, 0.0, 1.0, 0.3);
+        let obst = Trajectory::linear(1.0, 10.0, 0.0, -1.0, 0.0, 0.2);
+        let c = first_contact(&robot, &obst, 0.0, 20.0).unwrap();
+        assert!((c.t - 9.5).abs() < 1e-9);
+        assert!((c.a.0 - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn agrees_with_a_stepped_clock_on_a_bent_path() {
+        let path: Vec<Pose> = (0..=40)
+            .map(|i| {
+                let a = i as f64 * 0.05;
+                Pose::new(5.0 * a.cos(), 5.0 * a.sin(), a + std::f64::consts::FRAC_PI_2)
+            })
+            .collect();
+        for (ox, oy, vx, vy) in [(0.0, 6.0, 0.3, -0.5), (-2.0, 3.0, 0.9, 0.0), (4.0, 4.0, -0.2, -0.2), (9.0, 9.0, 0.0, 0.0)] {
+            let robot = Trajectory::along_path(&path, 0.4, 3.0, 0.8, 0.3);
+            let obst = Trajectory::linear(ox, oy, vx, vy, 2.0, 0.4);
+            let exact = first_contact(&robot, &obst, 3.0, 23.0).map(|c| c.t);
+            let stepped = stepped_first_contact(&robot, &obst, 3.0, 23.0);
+            match (exact, stepped) {
+                (Some(a), Some(b)) => assert!((a - b).abs() < 1e-3, "{a} vs {b}"),
+                (None, None) => {}
+                other => panic!("exact and stepped disagree: {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn overlap_now_is_contact_now() {
+        let a = Trajectory::stationary(0.0, 0.0, 1.0);
+        let b = Trajectory::linear(1.5, 0.0, 5.0, 0.0, 0.0, 1.0);
+        assert_eq!(first_contact(&a, &b, 0.0, 10.0).map(|c| c.t), Some(0.0));
+    }
+
+    #[test]
+    fn projection_finds_arc_length() {
+        let path: Vec<Pose> = (0..=10).map(|i| Pose::new(i as f64, 0.0, 0.0)).collect();
+        let (s, i, d) = project_onto_path(&path, 3.4, 0.2, 0);
+        assert!((s - 3.4).abs() < 1e-12 && i == 3 && (d - 0.2).abs() < 1e-12);
+        let (s, _, _) = project_onto_path(&path, 1.0, 0.0, 5);
+        assert!((s - 5.0).abs() < 1e-12, "never projects behind from_index");
+        assert_eq!(point_at_arc_length(&path, 2.5), (2.5, 0.0, 2));
+    }
+}
