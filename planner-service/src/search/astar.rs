@@ -1,17 +1,646 @@
-//! 8-connected grid A*.
-use super::{Budget, Planner, Problem, Solution};
+//! Exact 8-connected grid A*: cardinal moves cost `res`, diagonal moves `sqrt(2)*res`, no
+//! corner cutting (a diagonal move needs both cardinal cells it passes between to be
+//! passable), octile heuristic. On the Moving AI benchmarks it returns the published optimal
+//! lengths (see `tests/movingai.rs`).
+//!
+//! # Passable cells
+//! A cell is passable when the robot's disc centred on the cell's centre is free
+//! ([`Env::disc_free`]). Radius 0 is read straight from the distance field (`D > 0`). For
+//! `r > 0` the field value `D` (centre to nearest blocked centre) bounds the centre's true
+//! clearance within `[D - res/sqrt(2), D - res/2]`, which settles almost every cell in O(1);
+//! only cells in that narrow band get the exact [`Env::disc_free`]. Each cell is decided at
+//! most once per query, when the search first touches it.
+//!
+//! # Moves
+//! A cardinal move between two passable centres is always free: every blocked square is
+//! nearest to the segment at one of its ends or straight across from one, so both end discs
+//! being free proves the capsule free. With `r = 0` a diagonal move between passable cells
+//! whose two cardinal cells are passable stays inside those four free cells. With `r > 0` a
+//! diagonal move is proven free when both ends have `D >= r + sqrt(2)*res` (each half of the
+//! move lies within `res/sqrt(2)` of its end), and otherwise checked with
+//! [`Env::segment_free`].
+//!
+//! # Ends
+//! The path runs from the exact start position to the centre of its cell, through cell
+//! centres, to the centre of the goal's cell and on to the exact goal position. If the
+//! start's own centre is not passable or not reachable by a free segment, the search starts
+//! from whichever of the 8 neighbouring centres are (each with its segment's length);
+//! likewise at the goal, through a virtual goal node, with the heuristic lowered by
+//! `sqrt(2)*res` so that it stays admissible and consistent. Consecutive poses are at most
+//! `2*res` apart ([`geom::densify`] where the end legs are longer), headings point along the
+//! travel ([`geom::headings_along_travel`]; the goal's own heading is not kept).
+//!
+//! # Data structures
+//! Flat arrays indexed by cell (`g: Vec<f64>`, `parent: Vec<u32>`, a generation-stamped
+//! tag holding the per-cell flags), a binary heap ordered by `f` with ties broken toward the
+//! larger `g`, stale entries skipped on pop; no hash maps. The arrays are kept per thread
+//! and reused across queries for maps of up to [`SCRATCH_KEEP_CELLS`] cells (the generation
+//! stamp makes reuse O(1)); bigger maps get fresh, zero-allocated arrays that are freed when
+//! the query ends. The budget is polled every [`POLL_INTERVAL`] expansions.
+use super::{check_endpoints, Budget, Planner, Problem, Solution};
 use crate::collision::Env;
 use crate::error::PlanError;
+use crate::geom::{self, Pose};
+use std::cell::RefCell;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+use std::f64::consts::{FRAC_1_SQRT_2, SQRT_2};
 
-/// Grid A* parameters.
+/// Expansions between two polls of the [`Budget`] (a power of two).
+pub const POLL_INTERVAL: u64 = 1024;
+
+/// Largest map (cells) whose search arrays a thread keeps for the next query: 2^21 cells,
+/// about 34 MB.
+pub const SCRATCH_KEEP_CELLS: usize = 1 << 21;
+
+/// Grid A* parameters (none yet: the costs, connectivity and heuristic are fixed).
 #[derive(Debug, Clone, Default)]
 pub struct GridAstar {}
+
+/// A path through cell centres, as [`GridAstar::search_cells`] returns it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellPath {
+    /// Cells `(cx, cy)` from the start cell to the goal cell.
+    pub cells: Vec<(usize, usize)>,
+    /// Cost in cells (cardinal 1, diagonal sqrt(2)); times the resolution gives metres.
+    pub cost_cells: f64,
+    /// Nodes expanded.
+    pub expansions: u64,
+}
+
+const NONE: u32 = u32::MAX;
+// Flags in the low bits of a cell's tag; the generation is the rest.
+const KNOWN: u32 = 1;
+const PASS: u32 = 2;
+const CLOSED: u32 = 4;
+const TARGET: u32 = 8;
+const DEEP: u32 = 16;
+const FLAG_BITS: u32 = 5;
+const MAX_GEN: u32 = (u32::MAX >> FLAG_BITS) - 1;
+
+/// A heap entry: least `f` first, then largest `g`.
+#[derive(Debug, Clone, Copy)]
+struct Entry {
+    f: f64,
+    g: f64,
+    node: u32,
+}
+
+impl PartialEq for Entry {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+impl Eq for Entry {}
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Entry {
+    fn cmp(&self, other: &Self) -> Ordering {
+        other.f.total_cmp(&self.f).then(self.g.total_cmp(&other.g))
+    }
+}
+
+/// Per-cell search state, one slot more than the map has cells (the virtual goal).
+#[derive(Debug, Default)]
+struct Scratch {
+    gen: u32,
+    tag: Vec<u32>,
+    g: Vec<f64>,
+    parent: Vec<u32>,
+    heap: BinaryHeap<Entry>,
+}
+
+impl Scratch {
+    /// Readies the arrays for `n` nodes and a new generation.
+    fn prepare(&mut self, n: usize) {
+        if self.tag.len() != n {
+            self.tag = vec![0; n];
+            self.g = vec![0.0; n];
+            self.parent = vec![0; n];
+            self.gen = 0;
+        }
+        if self.gen >= MAX_GEN {
+            self.tag.iter_mut().for_each(|t| *t = 0);
+            self.gen = 0;
+        }
+        self.gen += 1;
+        self.heap.clear();
+    }
+
+    /// Resets a slot the first time this generation touches it; returns its flags.
+    #[inline(always)]
+    fn touch(&mut self, i: usize) -> u32 {
+        let t = self.tag[i];
+        if t >> FLAG_BITS == self.gen {
+            return t & ((1 << FLAG_BITS) - 1);
+        }
+        self.tag[i] = self.gen << FLAG_BITS;
+        self.g[i] = f64::INFINITY;
+        self.parent[i] = NONE;
+        0
+    }
+
+    #[inline(always)]
+    fn set_flags(&mut self, i: usize, f: u32) {
+        self.tag[i] |= f;
+    }
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+/// Runs `f` on this thread's kept scratch, or on a fresh one for big maps (or if the kept
+/// one is in use further up the stack).
+fn with_scratch<R>(n: usize, f: impl FnOnce(&mut Scratch) -> R) -> R {
+    if n <= SCRATCH_KEEP_CELLS {
+        let mut f = Some(f);
+        let kept = SCRATCH.with(|s| {
+            s.try_borrow_mut().ok().map(|mut s| {
+                s.prepare(n);
+                (f.take().expect("first use"))(&mut s)
+            })
+        });
+        if let Some(r) = kept {
+            return r;
+        }
+        let mut s = Scratch::default();
+        s.prepare(n);
+        return (f.take().expect("not used yet"))(&mut s);
+    }
+    let mut s = Scratch::default();
+    s.prepare(n);
+    f(&mut s)
+}
+
+/// One query's fixed inputs.
+struct Query<'a> {
+    env: &'a Env,
+    w: usize,
+    h: usize,
+    res: f64,
+    r: f64,
+    /// Field value at or above which a cell is proven passable.
+    pass_sure: f64,
+    /// Field value below which a cell is proven blocked.
+    block_sure: f64,
+    /// Field value at or above which all diagonal moves from the cell are proven free.
+    deep: f64,
+    goal_cell: (usize, usize),
+    /// Subtracted from the octile heuristic when the goal is reached through neighbours.
+    h_slack: f64,
+}
+
+impl Query<'_> {
+    #[inline(always)]
+    fn heuristic(&self, x: usize, y: usize) -> f64 {
+        let dx = x.abs_diff(self.goal_cell.0) as f64;
+        let dy = y.abs_diff(self.goal_cell.1) as f64;
+        let (lo, hi) = if dx < dy { (dx, dy) } else { (dy, dx) };
+        let h = hi + (SQRT_2 - 1.0) * lo;
+        if self.h_slack > 0.0 {
+            (h - self.h_slack).max(0.0)
+        } else {
+            h
+        }
+    }
+
+    /// Decides whether a cell is passable (and deep), recording it in the cell's flags.
+    #[inline(always)]
+    fn passable(&self, s: &mut Scratch, i: usize, x: usize, y: usize) -> bool {
+        let fl = s.touch(i);
+        if fl & KNOWN != 0 {
+            return fl & PASS != 0;
+        }
+        let d = self.env.field().at_cell(x, y);
+        let mut flags = KNOWN;
+        if self.r == 0.0 {
+            if d > 0.0 {
+                flags |= PASS;
+            }
+        } else {
+            let pass = if d >= self.pass_sure {
+                true
+            } else if d < self.block_sure || d == 0.0 {
+                false
+            } else {
+                let (px, py) = self.env.grid().cell_to_world(x, y);
+                self.env.disc_free(px, py, self.r)
+            };
+            if pass {
+                flags |= PASS;
+                if d >= self.deep {
+                    flags |= DEEP;
+                }
+            }
+        }
+        s.set_flags(i, flags);
+        flags & PASS != 0
+    }
+
+    /// Whether the diagonal move from `a` to `b` (both passable) sweeps a free capsule.
+    #[inline]
+    fn diagonal_free(&self, s: &Scratch, a: (usize, usize), b: (usize, usize)) -> bool {
+        if self.r == 0.0 {
+            return true;
+        }
+        let (ia, ib) = (a.1 * self.w + a.0, b.1 * self.w + b.0);
+        if s.tag[ia] & DEEP != 0 && s.tag[ib] & DEEP != 0 {
+            return true;
+        }
+        let g = self.env.grid();
+        let (ax, ay) = g.cell_to_world(a.0, a.1);
+        let (bx, by) = g.cell_to_world(b.0, b.1);
+        self.env.segment_free(ax, ay, bx, by, self.r)
+    }
+}
+
+/// The search proper: multi-source A* from `seeds` (cell index, g in cells) to the virtual
+/// goal node `w*h`, reached from each target cell at its leg cost (cells). Returns the cell
+/// indices from a seed to a target and the total cost in cells.
+fn search(
+    q: &Query<'_>,
+    s: &mut Scratch,
+    seeds: &[(usize, f64)],
+    targets: &[(usize, f64)],
+    budget: &Budget,
+) -> Result<(Vec<usize>, f64, u64), PlanError> {
+    let (w, h) = (q.w, q.h);
+    let goal = w * h;
+    s.touch(goal);
+    for &(t, _) in targets {
+        s.touch(t);
+        s.set_flags(t, TARGET);
+    }
+    for &(i, g0) in seeds {
+        s.touch(i);
+        if g0 < s.g[i] {
+            s.g[i] = g0;
+            s.parent[i] = NONE;
+            s.heap.push(Entry { f: g0 + q.heuristic(i % w, i / w), g: g0, node: i as u32 });
+        }
+    }
+    let mut expansions: u64 = 0;
+    while let Some(Entry { g, node, .. }) = s.heap.pop() {
+        let i = node as usize;
+        if i == goal {
+            let mut cells = Vec::new();
+            let mut c = s.parent[goal];
+            while c != NONE {
+                cells.push(c as usize);
+                c = s.parent[c as usize];
+            }
+            cells.reverse();
+            return Ok((cells, g, expansions));
+        }
+        let fl = s.tag[i];
+        if fl & CLOSED != 0 || g > s.g[i] {
+            continue;
+        }
+        s.tag[i] |= CLOSED;
+        expansions += 1;
+        if expansions & (POLL_INTERVAL - 1) == 0 && budget.exhausted() {
+            return Err(budget.timeout(expansions));
+        }
+        if fl & TARGET != 0 {
+            let leg = targets.iter().find(|t| t.0 == i).map_or(0.0, |t| t.1);
+            let ng = g + leg;
+            if ng < s.g[goal] {
+                s.g[goal] = ng;
+                s.parent[goal] = node;
+                s.heap.push(Entry { f: ng, g: ng, node: goal as u32 });
+            }
+        }
+        let (x, y) = (i % w, i / w);
+        // Cardinal neighbours: -x, +x, -y, +y.
+        let mut open = [false; 4];
+        let card = [
+            (x > 0).then(|| (x - 1, y)),
+            (x + 1 < w).then(|| (x + 1, y)),
+            (y > 0).then(|| (x, y - 1)),
+            (y + 1 < h).then(|| (x, y + 1)),
+        ];
+        for (k, c) in card.iter().enumerate() {
+            if let Some((nx, ny)) = *c {
+                let j = ny * w + nx;
+                if q.passable(s, j, nx, ny) {
+                    open[k] = true;
+                    relax(q, s, j, nx, ny, g + 1.0, node);
+                }
+            }
+        }
+        // Diagonals need both cardinal cells they pass between.
+        for (a, b) in [(0usize, 2usize), (0, 3), (1, 2), (1, 3)] {
+            if !(open[a] && open[b]) {
+                continue;
+            }
+            let (Some((nx, _)), Some((_, ny))) = (card[a], card[b]) else { continue };
+            let j = ny * w + nx;
+            if q.passable(s, j, nx, ny) && q.diagonal_free(s, (x, y), (nx, ny)) {
+                relax(q, s, j, nx, ny, g + SQRT_2, node);
+            }
+        }
+    }
+    Err(PlanError::NoPath(format!("the goal is not reachable ({expansions} cells explored)")))
+}
+
+#[inline(always)]
+fn relax(q: &Query<'_>, s: &mut Scratch, j: usize, x: usize, y: usize, ng: f64, from: u32) {
+    if ng < s.g[j] && s.tag[j] & CLOSED == 0 {
+        s.g[j] = ng;
+        s.parent[j] = from;
+        s.heap.push(Entry { f: ng + q.heuristic(x, y), g: ng, node: j as u32 });
+    }
+}
+
+impl GridAstar {
+    fn query<'a>(env: &'a Env, r: f64, goal_cell: (usize, usize), h_slack: f64) -> Query<'a> {
+        let g = env.grid();
+        let res = g.resolution();
+        Query {
+            env,
+            w: g.width(),
+            h: g.height(),
+            res,
+            r,
+            pass_sure: r + FRAC_1_SQRT_2 * res,
+            block_sure: r + 0.5 * res,
+            deep: r + SQRT_2 * res,
+            goal_cell,
+            h_slack,
+        }
+    }
+
+    /// Searches from the centre of `start` to the centre of `goal` (cells `(cx, cy)`) for a
+    /// robot of radius `radius_m`: the cell-level search behind [`Planner::plan`], for
+    /// benchmarks and callers that want cells.
+    ///
+    /// # Errors
+    /// `OutOfBounds` for a cell outside the map, `StartBlocked` / `GoalBlocked` for a cell
+    /// that is not passable, `NoPath`, or `Timeout` once `budget` is exhausted.
+    pub fn search_cells(
+        &self,
+        env: &Env,
+        start: (usize, usize),
+        goal: (usize, usize),
+        radius_m: f64,
+        budget: &Budget,
+    ) -> Result<CellPath, PlanError> {
+        let g = env.grid();
+        let (w, h) = (g.width(), g.height());
+        for (which, c) in [("start", start), ("goal", goal)] {
+            if c.0 >= w || c.1 >= h {
+                return Err(PlanError::OutOfBounds { which, x: c.0 as f64, y: c.1 as f64 });
+            }
+        }
+        if !(radius_m.is_finite() && radius_m >= 0.0) {
+            return Err(PlanError::Invalid(format!("robot radius {radius_m} must be finite and not negative")));
+        }
+        let q = Self::query(env, radius_m, goal, 0.0);
+        with_scratch(w * h + 1, |s| {
+            for (c, blocked) in [
+                (start, PlanError::StartBlocked { x: start.0 as f64, y: start.1 as f64 }),
+                (goal, PlanError::GoalBlocked { x: goal.0 as f64, y: goal.1 as f64 }),
+            ] {
+                if !q.passable(s, c.1 * w + c.0, c.0, c.1) {
+                    return Err(blocked);
+                }
+            }
+            let (cells, cost, expansions) =
+                search(&q, s, &[(start.1 * w + start.0, 0.0)], &[(goal.1 * w + goal.0, 0.0)], budget)?;
+            Ok(CellPath { cells: cells.into_iter().map(|i| (i % w, i / w)).collect(), cost_cells: cost, expansions })
+        })
+    }
+}
+
+/// Cells whose centre can be joined to `p` by a free segment: `p`'s own cell if it can,
+/// else its passable neighbours that can. Each with the segment's length in cells.
+fn end_cells(q: &Query<'_>, s: &mut Scratch, p: Pose) -> Vec<(usize, f64)> {
+    let g = q.env.grid();
+    let Some((cx, cy)) = g.world_to_cell(p.x, p.y) else { return Vec::new() };
+    let reach = |s: &mut Scratch, x: usize, y: usize| -> Option<(usize, f64)> {
+        let i = y * q.w + x;
+        if !q.passable(s, i, x, y) {
+            return None;
+        }
+        let (px, py) = g.cell_to_world(x, y);
+        q.env.segment_free(p.x, p.y, px, py, q.r).then(|| (i, (px - p.x).hypot(py - p.y) / q.res))
+    };
+    if let Some(own) = reach(s, cx, cy) {
+        return vec![own];
+    }
+    let mut out = Vec::new();
+    for dy in -1i64..=1 {
+        for dx in -1i64..=1 {
+            let (x, y) = (cx as i64 + dx, cy as i64 + dy);
+            if (dx, dy) == (0, 0) || x < 0 || y < 0 || x >= q.w as i64 || y >= q.h as i64 {
+                continue;
+            }
+            if let Some(c) = reach(s, x as usize, y as usize) {
+                out.push(c);
+            }
+        }
+    }
+    out
+}
 
 impl Planner for GridAstar {
     fn name(&self) -> &'static str {
         "astar"
     }
-    fn plan(&self, _problem: &Problem, _env: &Env, _budget: &Budget) -> Result<Solution, PlanError> {
-        Err(PlanError::Invalid("grid A* not written yet".into()))
+
+    fn plan(&self, problem: &Problem, env: &Env, budget: &Budget) -> Result<Solution, PlanError> {
+        check_endpoints(problem, env)?;
+        let (start, goal) = (problem.start, problem.goal);
+        let r = problem.robot.radius_m;
+        let grid = env.grid();
+        let res = grid.resolution();
+        let max_step = 2.0 * res;
+        let finish = |mut path: Vec<Pose>, expansions: u64| -> Solution {
+            path.dedup_by(|b, a| a.x == b.x && a.y == b.y);
+            let mut path = geom::densify(&path, max_step);
+            geom::headings_along_travel(&mut path);
+            Solution { length_m: geom::path_length(&path), path, expansions }
+        };
+        let (Some(sc), Some(gc)) = (grid.world_to_cell(start.x, start.y), grid.world_to_cell(goal.x, goal.y)) else {
+            return Err(PlanError::Invalid("start or goal outside the map".into()));
+        };
+        // Both in one cell with a free straight line: no search needed.
+        if sc == gc && env.segment_free(start.x, start.y, goal.x, goal.y, r) {
+            return Ok(finish(vec![start, goal], 0));
+        }
+        let (w, h) = (grid.width(), grid.height());
+        let probe = Self::query(env, r, gc, 0.0);
+        with_scratch(w * h + 1, |s| {
+            let seeds = end_cells(&probe, s, start);
+            if seeds.is_empty() {
+                return Err(PlanError::NoPath("no cell centre next to the start is reachable by a free segment".into()));
+            }
+            let targets = end_cells(&probe, s, goal);
+            if targets.is_empty() {
+                return Err(PlanError::NoPath("no cell centre next to the goal is reachable by a free segment".into()));
+            }
+            let slack = if targets.len() == 1 && targets[0].0 == gc.1 * w + gc.0 { 0.0 } else { SQRT_2 };
+            let q = Self::query(env, r, gc, slack);
+            let (cells, _cost, expansions) = search(&q, s, &seeds, &targets, budget)?;
+            let mut path = Vec::with_capacity(cells.len() + 2);
+            path.push(start);
+            for i in cells {
+                let (x, y) = grid.cell_to_world(i % w, i / w);
+                path.push(Pose::new(x, y, 0.0));
+            }
+            path.push(goal);
+            Ok(finish(path, expansions))
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::OccupancyGrid;
+    use crate::path_check::{check_path, PathContract};
+    use crate::search::RobotModel;
+    use std::sync::Arc;
+
+    fn env_from(rows: &[&str], res: f64) -> Env {
+        let h = rows.len();
+        let w = rows[0].len();
+        let mut g = OccupancyGrid::free(w, h, res, (0.0, 0.0)).unwrap();
+        for (cy, row) in rows.iter().enumerate() {
+            for (cx, c) in row.bytes().enumerate() {
+                if c == b'#' {
+                    g.set(cx, cy, 100);
+                }
+            }
+        }
+        Env::new(Arc::new(g), false)
+    }
+
+    fn problem(s: (f64, f64), t: (f64, f64), r: f64) -> Problem {
+        Problem {
+            start: Pose::new(s.0, s.1, 0.0),
+            goal: Pose::new(t.0, t.1, 0.0),
+            robot: RobotModel { radius_m: r, min_turning_radius_m: 1.0 },
+        }
+    }
+
+    fn check(env: &Env, p: &Problem, sol: &Solution) {
+        let c = PathContract {
+            start: p.start,
+            goal: p.goal,
+            goal_tolerance_m: 1e-9,
+            goal_heading_tolerance_rad: None,
+            radius_m: p.robot.radius_m,
+            max_step_m: 2.0 * env.grid().resolution(),
+            max_curvature: None,
+            allow_unknown: false,
+        };
+        check_path(env.grid(), &sol.path, &c).unwrap();
+        assert!((geom::path_length(&sol.path) - sol.length_m).abs() < 1e-9);
+    }
+
+    #[test]
+    fn open_grid_gives_the_octile_distance() {
+        let env = env_from(&["......", "......", "......", "......"], 0.5);
+        let c = GridAstar::default().search_cells(&env, (0, 0), (5, 2), 0.0, &Budget::unlimited()).unwrap();
+        assert!((c.cost_cells - (3.0 + 2.0 * SQRT_2)).abs() < 1e-12);
+        assert_eq!(c.cells.first(), Some(&(0, 0)));
+        assert_eq!(c.cells.last(), Some(&(5, 2)));
+    }
+
+    #[test]
+    fn corners_are_not_cut() {
+        // Going from (0,0) to (1,1) past a wall at (1,0) must take two cardinal steps.
+        let env = env_from(&[".#", ".."], 1.0);
+        let c = GridAstar::default().search_cells(&env, (0, 0), (1, 1), 0.0, &Budget::unlimited()).unwrap();
+        assert!((c.cost_cells - 2.0).abs() < 1e-12, "{}", c.cost_cells);
+        let env = env_from(&[".#", "#."], 1.0);
+        let e = GridAstar::default().search_cells(&env, (0, 0), (1, 1), 0.0, &Budget::unlimited()).unwrap_err();
+        assert!(matches!(e, PlanError::NoPath(_)));
+    }
+
+    #[test]
+    fn plans_from_exact_start_to_exact_goal() {
+        let env = env_from(&["..........", "....#.....", "....#.....", "....#....."], 1.0);
+        let p = problem((0.2, 2.7), (9.9, 3.1), 0.0);
+        let sol = GridAstar::default().plan(&p, &env, &Budget::unlimited()).unwrap();
+        check(&env, &p, &sol);
+    }
+
+    #[test]
+    fn an_inflated_robot_detours_around_a_narrow_gap() {
+        // A wall across the map with a one-cell gap at x=4 and a three-cell gap at x=9..=11.
+        let rows = [
+            "..............",
+            "..............",
+            "..............",
+            "####.####...##",
+            "####.####...##",
+            "..............",
+            "..............",
+            "..............",
+        ];
+        let env = env_from(&rows, 1.0);
+        let p0 = problem((1.5, 1.5), (1.5, 6.5), 0.0);
+        let thin = GridAstar::default().plan(&p0, &env, &Budget::unlimited()).unwrap();
+        check(&env, &p0, &thin);
+        let p1 = problem((1.5, 1.5), (1.5, 6.5), 0.6);
+        let fat = GridAstar::default().plan(&p1, &env, &Budget::unlimited()).unwrap();
+        check(&env, &p1, &fat);
+        // The thin robot squeezes through x=4; the fat one goes round by x >= 9.
+        assert!(thin.path.iter().any(|p| p.x > 4.0 && p.x < 5.0 && p.y > 3.0 && p.y < 5.0));
+        assert!(fat.path.iter().filter(|p| p.y > 3.0 && p.y < 5.0).all(|p| p.x > 9.0));
+        assert!(fat.length_m > thin.length_m + 4.0);
+    }
+
+    #[test]
+    fn an_off_centre_start_next_to_a_wall_still_plans() {
+        // Radius 0.45 at res 1: a centre in a one-cell corridor is free (0.5 clearance); the
+        // start sits off centre but free.
+        let env = env_from(&["#########", "#.......#", "#########"], 1.0);
+        let p = problem((1.52, 1.5), (7.4, 1.5), 0.45);
+        let sol = GridAstar::default().plan(&p, &env, &Budget::unlimited()).unwrap();
+        check(&env, &p, &sol);
+        let p = problem((1.5, 1.5), (7.5, 1.5), 0.55);
+        assert!(matches!(GridAstar::default().plan(&p, &env, &Budget::unlimited()), Err(PlanError::StartBlocked { .. })));
+    }
+
+    #[test]
+    fn same_cell_start_and_goal() {
+        let env = env_from(&["...", "...", "..."], 1.0);
+        let p = problem((1.2, 1.2), (1.7, 1.4), 0.1);
+        let sol = GridAstar::default().plan(&p, &env, &Budget::unlimited()).unwrap();
+        assert_eq!(sol.path.len(), 2);
+        check(&env, &p, &sol);
+    }
+
+    #[test]
+    fn errors_are_typed() {
+        let env = env_from(&["..#", "..#", "..#"], 1.0);
+        let a = GridAstar::default();
+        let b = Budget::unlimited();
+        assert!(matches!(a.plan(&problem((-1.0, 0.5), (0.5, 0.5), 0.0), &env, &b), Err(PlanError::OutOfBounds { .. })));
+        assert!(matches!(a.plan(&problem((2.5, 0.5), (0.5, 0.5), 0.0), &env, &b), Err(PlanError::StartBlocked { .. })));
+        assert!(matches!(a.plan(&problem((0.5, 0.5), (2.5, 1.5), 0.0), &env, &b), Err(PlanError::GoalBlocked { .. })));
+        let env = env_from(&[".#.", ".#.", ".#."], 1.0);
+        assert!(matches!(a.plan(&problem((0.5, 0.5), (2.5, 0.5), 0.0), &env, &b), Err(PlanError::NoPath(_))));
+    }
+
+    #[test]
+    fn the_budget_is_polled() {
+        let g = OccupancyGrid::free(300, 300, 1.0, (0.0, 0.0)).unwrap();
+        let mut g = g;
+        for y in 0..299 {
+            g.set(150, y, 100);
+        }
+        let env = Env::new(Arc::new(g), false);
+        let cancel = Arc::new(std::sync::atomic::AtomicBool::new(true));
+        let b = Budget::unlimited().with_cancel(cancel);
+        let e = GridAstar::default().plan(&problem((0.5, 0.5), (299.5, 0.5), 0.0), &env, &b).unwrap_err();
+        assert!(matches!(e, PlanError::Timeout { expansions, .. } if expansions == POLL_INTERVAL));
     }
 }

@@ -1,0 +1,165 @@
+//! Grid A* against the Moving AI benchmark: every row of every `.scen` file in the benchmark
+//! folder (4560 rows) must come out at the file's optimal length (sqrt(2) diagonals, no
+//! corner cutting), and every path must pass the independent [`path_check`].
+//!
+//! Tolerance: 1e-3 cells on every row, as the issue asks, and also half a unit of the last
+//! printed digit (+1e-6) per row. The MAPF files print 8 decimals; `den312d.map.scen` prints
+//! 6 significant digits, so its rows of length >= 100 carry 3 decimals and may be up to
+//! 5e-4 off the true optimum: the per-row bound is then 5e-4 (+1e-6), which is still inside
+//! the 1e-3 asked for.
+//!
+//! The folder is `$NOMOPP_MOVINGAI_DIR` if set, else the copy vendored in the repository
+//! (`bench/movingai`), else `shared/benchmarks/movingai` beside the repository.
+use planner_service::collision::Env;
+use planner_service::geom::Pose;
+use planner_service::grid::load::{movingai::load_movingai, scen::load_scen};
+use planner_service::path_check::{check_path, PathContract};
+use planner_service::search::astar::GridAstar;
+use planner_service::search::{Budget, Planner, Problem, RobotModel};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+fn benchmark_dir() -> PathBuf {
+    if let Some(d) = std::env::var_os("NOMOPP_MOVINGAI_DIR") {
+        return PathBuf::from(d);
+    }
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let vendored = manifest.join("../bench/movingai");
+    if vendored.is_dir() {
+        return vendored;
+    }
+    manifest.join("../../shared/benchmarks/movingai")
+}
+
+/// Half a unit of the last printed digit of `text` (a decimal number).
+fn print_precision(text: &str) -> f64 {
+    match text.split_once('.') {
+        Some((_, frac)) => 0.5 * 10f64.powi(-(frac.len() as i32)),
+        None => 0.5,
+    }
+}
+
+#[test]
+fn every_scenario_row_has_the_optimal_length_and_a_valid_path() {
+    let dir = benchmark_dir();
+    let mut scens: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("benchmark folder {}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "scen"))
+        .collect();
+    scens.sort();
+    assert_eq!(scens.len(), 9, "expected the 9 scenario files in {}", dir.display());
+    let planner = GridAstar::default();
+    let mut rows = 0usize;
+    let mut worst = 0.0f64;
+    for scen_path in &scens {
+        let entries = load_scen(scen_path).unwrap();
+        // The printed lengths, to know each row's precision.
+        let text = std::fs::read_to_string(scen_path).unwrap();
+        let printed: Vec<&str> = text
+            .lines()
+            .filter(|l| !l.trim().is_empty())
+            .skip(1)
+            .map(|l| l.split('\t').nth(8).unwrap_or("").trim())
+            .collect();
+        assert_eq!(printed.len(), entries.len());
+        let map_name = Path::new(&entries[0].map).file_name().unwrap().to_owned();
+        let grid = load_movingai(&dir.join(&map_name)).unwrap();
+        let env = Env::new(Arc::new(grid), false);
+        for (e, printed) in entries.iter().zip(printed) {
+            assert_eq!((e.map_width, e.map_height), (env.grid().width(), env.grid().height()));
+            let (sx, sy) = env.grid().cell_to_world(e.start.0, e.start.1);
+            let (gx, gy) = env.grid().cell_to_world(e.goal.0, e.goal.1);
+            let problem = Problem {
+                start: Pose::new(sx, sy, 0.0),
+                goal: Pose::new(gx, gy, 0.0),
+                robot: RobotModel { radius_m: 0.0, min_turning_radius_m: 1.0 },
+            };
+            let where_ = format!("{}:{}", scen_path.display(), e.line);
+            let sol = planner
+                .plan(&problem, &env, &Budget::unlimited())
+                .unwrap_or_else(|err| panic!("{where_}: {err}"));
+            let cells = sol.length_m / env.grid().resolution();
+            let diff = (cells - e.optimal_length).abs();
+            worst = worst.max(diff);
+            assert!(diff <= 1e-3, "{where_}: length {cells} vs optimal {}", e.optimal_length);
+            let tight = print_precision(printed) + 1e-6;
+            assert!(diff <= tight, "{where_}: length {cells} vs printed {printed} (tolerance {tight})");
+            let contract = PathContract {
+                start: problem.start,
+                goal: problem.goal,
+                goal_tolerance_m: 1e-9,
+                goal_heading_tolerance_rad: None,
+                radius_m: 0.0,
+                max_step_m: 2.0,
+                max_curvature: None,
+                allow_unknown: false,
+            };
+            check_path(env.grid(), &sol.path, &contract).unwrap_or_else(|err| panic!("{where_}: {err}"));
+            rows += 1;
+        }
+    }
+    assert_eq!(rows, 4560);
+    eprintln!("{rows} scenario rows match; largest difference {worst:.2e} cells");
+}
+
+#[test]
+fn a_fat_robot_detours_on_a_benchmark_map() {
+    // On room-64-64-8 the doors between rooms are one cell wide: a robot of radius 0.6 cells
+    // fits no door, a robot of radius 0.45 fits them all.
+    let dir = benchmark_dir();
+    let grid = load_movingai(&dir.join("room-64-64-8.map")).unwrap();
+    let env = Env::new(Arc::new(grid), false);
+    let planner = GridAstar::default();
+    let free_centre = |r: f64| {
+        (0..64).flat_map(|y| (0..64).map(move |x| (x, y))).find(|&(x, y)| {
+            let (px, py) = env.grid().cell_to_world(x, y);
+            env.disc_free(px, py, r)
+        })
+    };
+    let (sx, sy) = free_centre(0.45).unwrap();
+    let start = env.grid().cell_to_world(sx, sy);
+    let far = (0..64)
+        .rev()
+        .flat_map(|y| (0..64).rev().map(move |x| (x, y)))
+        .find(|&(x, y)| {
+            let (px, py) = env.grid().cell_to_world(x, y);
+            env.disc_free(px, py, 0.45)
+        })
+        .unwrap();
+    let goal = env.grid().cell_to_world(far.0, far.1);
+    let p = |r: f64| Problem {
+        start: Pose::new(start.0, start.1, 0.0),
+        goal: Pose::new(goal.0, goal.1, 0.0),
+        robot: RobotModel { radius_m: r, min_turning_radius_m: 1.0 },
+    };
+    let thin = planner.plan(&p(0.45), &env, &Budget::unlimited()).unwrap();
+    let c = |r: f64| PathContract {
+        start: p(r).start,
+        goal: p(r).goal,
+        goal_tolerance_m: 1e-9,
+        goal_heading_tolerance_rad: None,
+        radius_m: r,
+        max_step_m: 2.0,
+        max_curvature: None,
+        allow_unknown: false,
+    };
+    check_path(env.grid(), &thin.path, &c(0.45)).unwrap();
+    let zero = planner.plan(&p(0.0), &env, &Budget::unlimited()).unwrap();
+    assert!(thin.length_m >= zero.length_m - 1e-9);
+    match planner.plan(&p(0.6), &env, &Budget::unlimited()) {
+        Ok(fat) => {
+            check_path(env.grid(), &fat.path, &c(0.6)).unwrap();
+            assert!(fat.length_m > thin.length_m);
+        }
+        Err(e) => assert!(
+            matches!(
+                e,
+                planner_service::PlanError::NoPath(_)
+                    | planner_service::PlanError::StartBlocked { .. }
+                    | planner_service::PlanError::GoalBlocked { .. }
+            ),
+            "{e}"
+        ),
+    }
+}

@@ -1,0 +1,184 @@
+//! `planner-service plan`, run as the library function behind it ([`cli::run`]) writing
+//! into a buffer: every query source, per-query errors on their own line, whole-command
+//! errors, and the `--scen` lengths against the benchmark's optimum.
+use planner_service::cli::{self, PlanArgs};
+use planner_service::geom::Pose;
+use planner_service::grid::load::load_map;
+use planner_service::path_check::{check_path, PathContract};
+use nomopp_proto::msg::{PlanResponse, PlannerKind};
+use std::path::{Path, PathBuf};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn benchmark_dir() -> PathBuf {
+    if let Some(d) = std::env::var_os("NOMOPP_MOVINGAI_DIR") {
+        return PathBuf::from(d);
+    }
+    let vendored = repo().join("bench/movingai");
+    if vendored.is_dir() {
+        return vendored;
+    }
+    repo().join("../shared/benchmarks/movingai")
+}
+
+fn demo(name: &str) -> String {
+    repo().join("maps").join(name).display().to_string()
+}
+
+fn run(args: &PlanArgs) -> Vec<serde_json::Value> {
+    let mut out = Vec::new();
+    cli::run(args, &mut out).unwrap();
+    String::from_utf8(out).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+fn contract(start: Pose, goal: Pose, r: f64, res: f64) -> PathContract {
+    PathContract {
+        start,
+        goal,
+        goal_tolerance_m: 1e-9,
+        goal_heading_tolerance_rad: None,
+        radius_m: r,
+        max_step_m: 2.0 * res,
+        max_curvature: None,
+        allow_unknown: false,
+    }
+}
+
+#[test]
+fn start_goal_through_the_demo_door() {
+    let map = demo("demo.yaml");
+    let (start, goal) = (Pose::new(-0.4, 0.4, 0.0), Pose::new(3.0, -0.5, 1.0));
+    let args = PlanArgs {
+        map: map.clone(),
+        start: Some(start),
+        goal: Some(goal),
+        planner: Some(PlannerKind::Astar),
+        ..Default::default()
+    };
+    let lines = run(&args);
+    assert_eq!(lines.len(), 1);
+    let resp: PlanResponse = serde_json::from_value(lines[0].clone()).unwrap();
+    assert_eq!((resp.plan_id.as_str(), resp.robot_id.as_str(), resp.map_id.as_str()), ("cli-1", "cli", "demo"));
+    assert_eq!(resp.planner, "astar");
+    assert!(resp.expansions > 0 && resp.planning_time_s >= 0.0);
+    let grid = load_map(&map).unwrap();
+    // The default radius is 0.3 m.
+    check_path(&grid, &resp.path, &contract(start, goal, 0.3, grid.resolution())).unwrap();
+    assert!((planner_service::geom::path_length(&resp.path) - resp.length).abs() < 1e-9);
+    // Through the door: some pose lies in the wall's column (x in [2, 2.25)).
+    assert!(resp.path.iter().any(|p| p.x >= 2.0 && p.x < 2.25));
+}
+
+#[test]
+fn the_default_planner_is_hybrid_astar() {
+    let args = PlanArgs {
+        map: demo("demo.json"),
+        start: Some(Pose::new(-0.4, 0.4, 0.0)),
+        goal: Some(Pose::new(0.5, 1.0, 0.0)),
+        time_limit: Some(5.0),
+        ..Default::default()
+    };
+    let lines = run(&args);
+    assert_eq!(lines.len(), 1);
+    // Until Hybrid-A* lands the line is an Error; afterwards it is a hybrid_astar plan.
+    match lines[0].get("planner") {
+        Some(p) => assert_eq!(p, "hybrid_astar"),
+        None => assert!(lines[0].get("code").is_some(), "{}", lines[0]),
+    }
+}
+
+#[test]
+fn requests_print_one_line_each_with_errors_in_place() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan-cli");
+    std::fs::create_dir_all(&dir).unwrap();
+    let req = |s: (f64, f64), g: (f64, f64), extra: &str| {
+        format!(
+            r#"{{"map_id":"whatever","start":{{"x":{},"y":{},"theta":0}},"goal":{{"x":{},"y":{},"theta":0}},"planner":"astar"{extra}}}"#,
+            s.0, s.1, g.0, g.1
+        )
+    };
+    let text = [
+        req((-0.4, 0.4), (3.0, -0.5), ""),
+        "{not json".to_string(),
+        String::new(),
+        req((2.125, 1.5), (3.0, -0.5), ""), // inside the wall
+        req((-0.4, 0.4), (30.0, 0.0), ""),  // outside the map
+        req((-0.4, 0.4), (3.0, -0.5), r#","robot":{"radius":0.1}"#),
+        req((-0.4, 0.4), (3.0, -0.5), r#","robot":{"radius":-1}"#),
+    ]
+    .join("\n");
+    let path = dir.join("requests.jsonl");
+    std::fs::write(&path, text).unwrap();
+    let args = PlanArgs { map: demo("demo.yaml"), requests: Some(path.display().to_string()), ..Default::default() };
+    let lines = run(&args);
+    assert_eq!(lines.len(), 6, "{lines:?}");
+    assert_eq!(lines[0]["plan_id"], "cli-1");
+    assert_eq!(lines[0]["map_id"], "demo");
+    assert_eq!(lines[1]["code"], "invalid_request");
+    assert!(lines[1]["message"].as_str().unwrap().contains("requests.jsonl:2"));
+    assert_eq!(lines[2]["code"], "start_blocked");
+    assert_eq!(lines[3]["code"], "out_of_bounds");
+    assert_eq!(lines[4]["plan_id"], "cli-5");
+    assert!(lines[4]["length"].as_f64().unwrap() <= lines[0]["length"].as_f64().unwrap() + 1e-9);
+    assert_eq!(lines[5]["code"], "invalid_request");
+    // --radius overrides each request's radius: 0.45 m cannot pass the 0.75 m door.
+    let path = dir.join("door.jsonl");
+    std::fs::write(&path, req((0.5, -1.0), (3.0, -0.5), "")).unwrap();
+    let args = PlanArgs { requests: Some(path.display().to_string()), ..args };
+    assert_eq!(run(&args)[0]["plan_id"], "cli-1");
+    let args = PlanArgs { radius: Some(0.45), ..args };
+    let lines = run(&args);
+    assert_eq!(lines[0]["code"], "no_path", "{}", lines[0]);
+}
+
+#[test]
+fn scen_lengths_are_in_cells_and_optimal() {
+    let dir = benchmark_dir();
+    let scen = dir.join("maze-32-32-2-even-1.scen");
+    let args = PlanArgs {
+        map: dir.join("maze-32-32-2.map").display().to_string(),
+        scen: Some(scen.display().to_string()),
+        ..Default::default()
+    };
+    let lines = run(&args);
+    let rows = planner_service::grid::load::scen::load_scen(&scen).unwrap();
+    assert_eq!(lines.len(), rows.len());
+    for (i, (l, r)) in lines.iter().zip(&rows).enumerate() {
+        assert_eq!(l["plan_id"], format!("cli-{}", i + 1));
+        assert_eq!(l["planner"], "astar");
+        assert_eq!(l["map_id"], "maze-32-32-2");
+        let len = l["length"].as_f64().unwrap();
+        assert!((len - r.optimal_length).abs() < 1e-3, "row {}: {len} vs {}", r.line, r.optimal_length);
+        let p0 = &l["path"][0];
+        assert_eq!((p0["x"].as_f64().unwrap(), p0["y"].as_f64().unwrap()), (r.start.0 as f64 + 0.5, r.start.1 as f64 + 0.5));
+    }
+    // A scenario made for another map size prints an Error per row.
+    let args = PlanArgs { map: demo("demo.map"), ..args };
+    let lines = run(&args);
+    assert_eq!(lines.len(), rows.len());
+    assert!(lines.iter().all(|l| l["code"] == "invalid_request"));
+}
+
+#[test]
+fn whole_command_errors() {
+    let mut out = Vec::new();
+    let none = PlanArgs { map: demo("demo.map"), ..Default::default() };
+    assert!(cli::run(&none, &mut out).is_err());
+    let both = PlanArgs {
+        map: demo("demo.map"),
+        start: Some(Pose::new(1.5, 1.5, 0.0)),
+        goal: Some(Pose::new(2.5, 1.5, 0.0)),
+        scen: Some("x.scen".into()),
+        ..Default::default()
+    };
+    assert!(cli::run(&both, &mut out).is_err());
+    let missing = PlanArgs { map: "/nonexistent/m.map".into(), scen: Some("x.scen".into()), ..Default::default() };
+    assert!(cli::run(&missing, &mut out).unwrap_err().contains("/nonexistent/m.map"));
+    let no_scen = PlanArgs { map: demo("demo.map"), scen: Some("/nonexistent/x.scen".into()), ..Default::default() };
+    assert!(cli::run(&no_scen, &mut out).unwrap_err().contains("/nonexistent/x.scen"));
+    let bad_radius = PlanArgs { radius: Some(f64::NAN), ..no_scen.clone() };
+    assert!(cli::run(&bad_radius, &mut out).unwrap_err().contains("radius"));
+    assert!(out.is_empty());
+}
