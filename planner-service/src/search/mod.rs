@@ -3,10 +3,11 @@
 //! nav2's typed failures).
 //!
 //! Each planner lives in its own module: [`astar`] (8-connected grid A*), [`hybrid_astar`]
-//! (the paper's global planner). All use [`crate::collision::Env`] for every check, so all
+//! (the paper's global planner), [`rrt`] (RRT and RRT\* baselines). All use [`crate::collision::Env`] for every check, so all
 //! return paths under one contract (see [`crate::path_check`]).
 pub mod astar;
 pub mod hybrid_astar;
+pub mod rrt;
 
 use crate::collision::Env;
 use crate::error::PlanError;
@@ -138,13 +139,12 @@ pub fn check_endpoints(problem: &Problem, env: &Env) -> Result<(), PlanError> {
 /// The planner for a wire name, with default parameters.
 ///
 /// # Errors
-/// `PlanError::Invalid` for a planner this build does not have yet.
+/// None today; kept fallible for planners a build may leave out.
 pub fn planner_for(kind: PlannerKind) -> Result<Box<dyn Planner>, PlanError> {
     match kind {
         PlannerKind::Astar => Ok(Box::new(astar::GridAstar::default())),
         PlannerKind::HybridAstar => Ok(Box::new(hybrid_astar::HybridAstar::default())),
-        PlannerKind::Rrt | PlannerKind::RrtStar => {
-            Err(PlanError::Invalid(format!("planner {kind} is not available yet")))
-        }
+        PlannerKind::Rrt => Ok(Box::new(rrt::Rrt::default())),
+        PlannerKind::RrtStar => Ok(Box::new(rrt::RrtStar::default())),
     }
 }
