@@ -1,17 +1,578 @@
-//! Hybrid-A*, the paper's global planner.
-use super::{Budget, Planner, Problem, Solution};
+//! Hybrid-A*, the paper's global planner (MOHC-OPF, section III): A* over continuous poses
+//! `(x, y, theta)` of a forward-driving car-like robot, closed per discrete state
+//! (cell x heading bin), expanded with five steering arcs and finished by an analytic
+//! Dubins shot to the exact goal pose.
+//!
+//! # Modules
+//! - [`motion`]: the five steering primitives, their arc length and chord pieces.
+//! - [`node`]: nodes, state keys, the open list and the kept [`SearchTree`].
+//! - [`heuristic`]: Euclidean (paper eq. 5), Dubins, and the coarse 2-D obstacle distance
+//!   that also proves "no path" early.
+//! - [`analytic`]: the collision-checked Dubins shot to the goal.
+//!
+//! # Cost
+//! `f = g + h` with `g` the sum over primitives of `length * (1 + non_straight_penalty if
+//! turning) + length * steering_change_penalty * |change of curvature / kappa_max|` (the
+//! paper's SO term, eq. 1; DSO and DMO belong to local replanning). The penalties only add
+//! cost, so a heuristic below the remaining length stays below the remaining cost.
+//!
+//! # What is checked is what is returned
+//! Each primitive is cut into chord pieces (at most `2 * resolution`, at most
+//! `max_chord_error_m` off the arc) and each piece is checked with [`Env::segment_free`];
+//! the returned path is exactly those chord poses, with the arc's tangent as heading.
+//!
+//! # Reuse by local replanning (paper Algorithm 2)
+//! [`HybridAstar::search`] returns the whole [`SearchTree`]: node arena (pose, `g`, parent,
+//! action), the open list as it stood at the end, the closed states and the best `g` per
+//! state. The path's nodes are [`SearchOutcome::path_nodes`], and each of them has its
+//! expanded neighbours (the five primitives, already costed) in the arena. When an obstacle
+//! blocks the path after node `k`, Algorithm 2 picks "the neighbour with the next minimum
+//! cost from the open list": the replanner takes the open entries and the arena children of
+//! the path's nodes up to `k`, drops those whose primitive from their parent now fails
+//! `segment_free` against the updated map, removes the blocked nodes' states from `closed`
+//! and `best` so they can be reached again, and continues the same loop from that open list
+//! (with the same motion table and heuristic) instead of starting from scratch. Costs `g` of
+//! kept nodes stay valid because static obstacles only ever add to the map.
+pub mod analytic;
+pub mod heuristic;
+pub mod motion;
+pub mod node;
+
+pub use heuristic::{Heuristic, ObstacleHeuristic};
+pub use motion::{MotionTable, Primitive, Steering};
+pub use node::{Node, NodeId, OpenEntry, SearchTree, StateKey};
+
+use super::{check_endpoints, Budget, Planner, Problem, Solution};
 use crate::collision::Env;
 use crate::error::PlanError;
+use crate::geom::{distance, path_length, Pose};
+use analytic::{dubins_shot, ShotSpec};
 
-/// Hybrid-A* parameters.
+/// Hybrid-A* parameters. The defaults are the ones the benchmark was measured with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HybridAstarParams {
+    /// Heading bins over a full turn. Default 72 (5 degrees).
+    pub heading_bins: u32,
+    /// Requested primitive arc length, metres; raised to at least `sqrt(2) * resolution`
+    /// (paper eq. 4) and to a whole even number of heading bins at max turn. Default `None`:
+    /// the shortest such arc (0.175 m for 0.1 m cells and a 1 m turning radius).
+    pub primitive_length_m: Option<f64>,
+    /// Largest distance between a chord piece and its arc, metres. Default 0.002.
+    pub max_chord_error_m: f64,
+    /// Extra cost share of a turning primitive (`length * (1 + p)`). Default 0.05: among
+    /// equally long routes, prefer straight driving.
+    pub non_straight_penalty: f64,
+    /// The paper's switching-orientation cost SO: extra `length * p * |delta curvature| /
+    /// kappa_max` when the steering differs from the parent's. Default 0.1.
+    pub steering_change_penalty: f64,
+    /// Analytic (Dubins) shot to the goal at most every this many expansions. Default 8.
+    pub analytic_interval: u32,
+    /// Below `analytic_interval * this` metres of estimated cost to go the shot is tried more
+    /// often, every `max(1, h / this)` expansions (Nav2's idea). Default 2.0 m.
+    pub analytic_near_goal_m: f64,
+    /// Expansions after which the search gives up with `NoPath`. Default 2,000,000.
+    pub max_expansions: u64,
+    /// Heuristic. Default [`Heuristic::DubinsAndObstacle`].
+    pub heuristic: Heuristic,
+    /// Weighted A*: `f = g + w * h`. Both heuristics are lower bounds, so a path costs at
+    /// most `w` times the optimum over the motion table; `1.0` is plain (optimal) A*, which on
+    /// a 50 x 40 m map explores far too many states (the 2-D bound ignores heading, the
+    /// Dubins one ignores walls). Default 1.3.
+    pub heuristic_weight: f64,
+    /// Coarsening factor of the 2-D obstacle search (computed per query, and used by both
+    /// heuristics to detect unreachable goals and prune states that cannot reach the goal).
+    /// Default 2.
+    pub obstacle_grid_factor: usize,
+    /// Poll the budget every this many expansions. Default 256.
+    pub budget_check_interval: u64,
+}
+
+impl Default for HybridAstarParams {
+    fn default() -> Self {
+        HybridAstarParams {
+            heading_bins: 72,
+            primitive_length_m: None,
+            max_chord_error_m: 0.002,
+            non_straight_penalty: 0.05,
+            steering_change_penalty: 0.1,
+            analytic_interval: 8,
+            analytic_near_goal_m: 2.0,
+            max_expansions: 2_000_000,
+            heuristic: Heuristic::DubinsAndObstacle,
+            heuristic_weight: 1.3,
+            obstacle_grid_factor: 2,
+            budget_check_interval: 256,
+        }
+    }
+}
+
+/// The Hybrid-A* planner (wire name `"hybrid_astar"`). Forward motion only: reverse
+/// (Reeds-Shepp) is not implemented.
 #[derive(Debug, Clone, Default)]
-pub struct HybridAstar {}
+pub struct HybridAstar {
+    /// Its parameters.
+    pub params: HybridAstarParams,
+}
+
+/// A successful search: the path and everything built to find it.
+#[derive(Debug, Clone)]
+pub struct SearchOutcome {
+    /// The path, under the PlanResponse contract.
+    pub solution: Solution,
+    /// The search tree, for reuse by local replanning.
+    pub tree: SearchTree,
+    /// The node the analytic shot left from.
+    pub goal_node: NodeId,
+    /// The shot's poses after `goal_node`, ending at the goal pose.
+    pub tail: Vec<Pose>,
+    /// The primitives used.
+    pub motion: MotionTable,
+    /// The 2-D obstacle search from the goal.
+    pub obstacle: ObstacleHeuristic,
+}
+
+impl SearchOutcome {
+    /// The tree nodes the path goes through, start first, `goal_node` last.
+    pub fn path_nodes(&self) -> Vec<NodeId> {
+        self.tree.chain_to(self.goal_node)
+    }
+}
+
+impl HybridAstar {
+    /// A planner with these parameters.
+    pub fn new(params: HybridAstarParams) -> Self {
+        HybridAstar { params }
+    }
+
+    fn validate(&self) -> Result<(), PlanError> {
+        let p = &self.params;
+        let ok = |v: f64| v.is_finite() && v >= 0.0;
+        if !ok(p.non_straight_penalty) || !ok(p.steering_change_penalty) {
+            return Err(PlanError::Invalid("penalties must be finite and not negative".into()));
+        }
+        if !(p.heuristic_weight.is_finite() && p.heuristic_weight >= 1.0) {
+            return Err(PlanError::Invalid(format!("heuristic weight {} must be at least 1", p.heuristic_weight)));
+        }
+        if !(p.analytic_near_goal_m.is_finite() && p.analytic_near_goal_m > 0.0) {
+            return Err(PlanError::Invalid("analytic_near_goal_m must be positive".into()));
+        }
+        if p.analytic_interval == 0 || p.budget_check_interval == 0 || p.obstacle_grid_factor == 0 {
+            return Err(PlanError::Invalid("intervals and the grid factor must be at least 1".into()));
+        }
+        Ok(())
+    }
+
+    /// Searches and keeps the search tree.
+    ///
+    /// # Errors
+    /// `OutOfBounds`, `StartBlocked`, `GoalBlocked` (from [`check_endpoints`]); `Invalid` for
+    /// bad parameters or robot model; `NoPath` when the 2-D search proves the goal
+    /// unreachable, the open list empties or `max_expansions` is reached; `Timeout` when the
+    /// budget runs out.
+    pub fn search(&self, problem: &Problem, env: &Env, budget: &Budget) -> Result<SearchOutcome, PlanError> {
+        // 1. Validate the query and build the per-query tables.
+        check_endpoints(problem, env)?;
+        self.validate()?;
+        let p = &self.params;
+        let grid = env.grid();
+        let res = grid.resolution();
+        let rho = problem.robot.min_turning_radius_m;
+        let radius = problem.robot.radius_m;
+        let motion = MotionTable::new(res, rho, p.heading_bins, p.primitive_length_m, p.max_chord_error_m)?;
+        let (start, goal) = (problem.start, problem.goal);
+
+        // 2. The 2-D search from the goal: proves early that no path exists.
+        let obstacle = ObstacleHeuristic::new(env, &goal, radius, p.obstacle_grid_factor);
+        if !obstacle.reachable(start.x, start.y) {
+            return Err(PlanError::NoPath(format!(
+                "the start is not connected to the goal for a {radius} m disc ({} coarse cells reachable from the goal)",
+                obstacle.settled()
+            )));
+        }
+        if budget.exhausted() {
+            return Err(budget.timeout(0));
+        }
+        let heuristic = |q: &Pose| -> Option<f64> {
+            let lb = obstacle.lower_bound(q.x, q.y)?;
+            Some(p.heuristic_weight * match p.heuristic {
+                Heuristic::Euclidean => distance(q, &goal),
+                Heuristic::DubinsAndObstacle => heuristic::dubins_distance(q, &goal, rho).max(lb),
+            })
+        };
+        let shot = ShotSpec {
+            turning_radius_m: rho,
+            max_piece_m: 2.0 * res,
+            max_chord_error_m: p.max_chord_error_m,
+            robot_radius_m: radius,
+        };
+        let bins = motion.heading_bins;
+        let width = grid.width();
+        let key_of = |q: &Pose| -> Option<StateKey> {
+            let (cx, cy) = grid.world_to_cell(q.x, q.y)?;
+            Some(StateKey::new(cx, cy, width, motion.heading_bin(q.theta), bins))
+        };
+
+        // 3. Seed the tree with the start.
+        let mut tree = SearchTree::default();
+        let start_key = key_of(&start).ok_or(PlanError::OutOfBounds { which: "start", x: start.x, y: start.y })?;
+        let h0 = heuristic(&start).unwrap_or(f64::INFINITY);
+        let id0 = tree.push_node(Node { pose: start, g: 0.0, parent: None, action: Steering::Straight, key: start_key });
+        tree.best.insert(start_key, (0.0, id0));
+        tree.open.push(OpenEntry { f: h0, g: 0.0, node: id0 });
+
+        let mut expansions: u64 = 0;
+        let mut countdown: u32 = 1;
+        // 4. Main loop: pop, skip stale, close, maybe shoot, expand.
+        while let Some(entry) = tree.open.pop() {
+            let node = *tree.node(entry.node);
+            if tree.closed.contains(&node.key) || tree.best.get(&node.key).is_some_and(|&(_, id)| id != entry.node) {
+                continue;
+            }
+            tree.closed.insert(node.key);
+            expansions += 1;
+            if expansions % p.budget_check_interval == 0 && budget.exhausted() {
+                tree.open.push(entry);
+                return Err(budget.timeout(expansions));
+            }
+            if expansions > p.max_expansions {
+                return Err(PlanError::NoPath(format!("gave up after {} expansions", p.max_expansions)));
+            }
+
+            // 4a. Analytic expansion, more often near the goal.
+            countdown = countdown.saturating_sub(1);
+            if countdown == 0 {
+                if let Some(tail) = dubins_shot(env, &node.pose, &goal, &shot) {
+                    return Ok(self.finish(tree, entry.node, tail, expansions, motion, obstacle));
+                }
+                let h = entry.f - entry.g;
+                let every = (h / p.analytic_near_goal_m).floor();
+                countdown = if every.is_finite() { (every as u32).clamp(1, p.analytic_interval) } else { p.analytic_interval };
+            }
+
+            // 4b. The five primitives.
+            let parent_share = node.action.curvature_share();
+            for prim in &motion.primitives {
+                let end = geom_end(&node.pose, prim);
+                let Some(key) = key_of(&end) else { continue };
+                if tree.closed.contains(&key) {
+                    continue;
+                }
+                let share = prim.steering.curvature_share();
+                let mut cost = prim.length_m;
+                if share != 0.0 {
+                    cost += prim.length_m * p.non_straight_penalty;
+                }
+                cost += prim.length_m * p.steering_change_penalty * (share - parent_share).abs();
+                let g = node.g + cost;
+                if tree.best.get(&key).is_some_and(|&(old, _)| old <= g) {
+                    continue;
+                }
+                if !primitive_free(env, &node.pose, prim, radius) {
+                    continue;
+                }
+                let Some(h) = heuristic(&end) else { continue };
+                let id = tree.push_node(Node { pose: end, g, parent: Some(entry.node), action: prim.steering, key });
+                tree.best.insert(key, (g, id));
+                tree.open.push(OpenEntry { f: g + h, g, node: id });
+            }
+        }
+        Err(PlanError::NoPath(format!("search space exhausted after {expansions} expansions")))
+    }
+
+    /// Builds the path from the tree chain to `goal_node` and the analytic tail.
+    fn finish(
+        &self,
+        tree: SearchTree,
+        goal_node: NodeId,
+        tail: Vec<Pose>,
+        expansions: u64,
+        motion: MotionTable,
+        obstacle: ObstacleHeuristic,
+    ) -> SearchOutcome {
+        let chain = tree.chain_to(goal_node);
+        let mut path = vec![tree.node(chain[0]).pose];
+        for w in chain.windows(2) {
+            let (from, to) = (tree.node(w[0]), tree.node(w[1]));
+            let prim = motion.primitives.iter().find(|q| q.steering == to.action).unwrap_or(&motion.primitives[2]);
+            path.extend(MotionTable::chord_poses(&from.pose, prim));
+        }
+        path.extend(tail.iter().copied());
+        let length_m = path_length(&path);
+        SearchOutcome {
+            solution: Solution { path, length_m, expansions },
+            tree,
+            goal_node,
+            tail,
+            motion,
+            obstacle,
+        }
+    }
+}
+
+/// The end pose of primitive `prim` from `from` (the same value as its last chord pose).
+fn geom_end(from: &Pose, prim: &Primitive) -> Pose {
+    crate::geom::drive_arc(from, prim.curvature, prim.length_m)
+}
+
+/// Whether every chord piece of `prim` driven from `from` is free for a disc of `radius`.
+fn primitive_free(env: &Env, from: &Pose, prim: &Primitive, radius: f64) -> bool {
+    let mut prev = *from;
+    for q in MotionTable::chord_poses(from, prim) {
+        if !env.segment_free(prev.x, prev.y, q.x, q.y, radius) {
+            return false;
+        }
+        prev = q;
+    }
+    true
+}
 
 impl Planner for HybridAstar {
     fn name(&self) -> &'static str {
         "hybrid_astar"
     }
-    fn plan(&self, _problem: &Problem, _env: &Env, _budget: &Budget) -> Result<Solution, PlanError> {
-        Err(PlanError::Invalid("Hybrid-A* not written yet".into()))
+    fn plan(&self, problem: &Problem, env: &Env, budget: &Budget) -> Result<Solution, PlanError> {
+        self.search(problem, env, budget).map(|o| o.solution)
+    }
+}
+
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::{generate, OccupancyGrid};
+    use crate::path_check::{check_path, PathContract};
+    use crate::search::RobotModel;
+    use std::f64::consts::{FRAC_PI_2, PI};
+    use std::sync::Arc;
+
+    const ROBOT: RobotModel = RobotModel { radius_m: 0.3, min_turning_radius_m: 1.0 };
+
+    fn problem(start: Pose, goal: Pose) -> Problem {
+        Problem { start, goal, robot: ROBOT }
+    }
+
+    fn env_of(grid: OccupancyGrid) -> Env {
+        Env::new(Arc::new(grid), false)
+    }
+
+    /// A 10 x 8 m room at 0.1 m with `walls` (cell rectangles `x0, y0, x1, y1`, exclusive).
+    fn room(walls: &[(usize, usize, usize, usize)]) -> OccupancyGrid {
+        let mut g = OccupancyGrid::free(100, 80, 0.1, (0.0, 0.0)).unwrap();
+        for &(x0, y0, x1, y1) in walls {
+            for cy in y0..y1 {
+                for cx in x0..x1 {
+                    g.set(cx, cy, 100);
+                }
+            }
+        }
+        g
+    }
+
+    /// Plans and checks the result against the path contract with the independent checker.
+    fn plan_and_check(planner: &HybridAstar, grid: &OccupancyGrid, pb: &Problem) -> SearchOutcome {
+        let env = env_of(grid.clone());
+        let out = planner.search(pb, &env, &Budget::unlimited()).unwrap_or_else(|e| panic!("no plan: {e}"));
+        let sol = &out.solution;
+        let contract = PathContract {
+            start: pb.start,
+            goal: pb.goal,
+            goal_tolerance_m: 1e-6,
+            goal_heading_tolerance_rad: Some(1e-6),
+            radius_m: pb.robot.radius_m,
+            max_step_m: 2.0 * grid.resolution(),
+            max_curvature: Some(1.0 / pb.robot.min_turning_radius_m),
+            allow_unknown: false,
+        };
+        check_path(grid, &sol.path, &contract).unwrap_or_else(|e| panic!("contract: {e}"));
+        assert_eq!(sol.path.first(), Some(&pb.start));
+        assert_eq!(sol.path.last(), Some(&pb.goal));
+        assert!((sol.length_m - path_length(&sol.path)).abs() < 1e-9);
+        assert!(sol.length_m >= distance(&pb.start, &pb.goal) - 1e-9);
+        // Every segment also passes the planner's own check.
+        assert_eq!(env.first_blocked_segment(&sol.path, pb.robot.radius_m), None);
+        out
+    }
+
+    #[test]
+    fn crosses_an_empty_room_with_a_turn() {
+        let pb = problem(Pose::new(1.0, 1.0, 0.0), Pose::new(8.0, 6.0, FRAC_PI_2));
+        let out = plan_and_check(&HybridAstar::default(), &room(&[]), &pb);
+        // A free room: the first analytic shot already succeeds.
+        assert_eq!(out.solution.expansions, 1);
+    }
+
+    #[test]
+    fn goes_around_a_wall_through_its_gap() {
+        // A wall across the room at x = 5 m with a 2.5 m gap at the top.
+        let grid = room(&[(48, 0, 52, 55)]);
+        let pb = problem(Pose::new(2.0, 2.0, 0.0), Pose::new(8.0, 2.0, 0.0));
+        for heuristic in [Heuristic::DubinsAndObstacle, Heuristic::Euclidean] {
+            let planner = HybridAstar::new(HybridAstarParams { heuristic, ..Default::default() });
+            let out = plan_and_check(&planner, &grid, &pb);
+            assert!(out.solution.path.iter().any(|q| q.y > 5.5), "must pass through the gap");
+            assert!(out.solution.expansions > 1);
+        }
+    }
+
+    #[test]
+    fn the_kept_tree_is_consistent() {
+        let grid = room(&[(48, 0, 52, 55)]);
+        let pb = problem(Pose::new(2.0, 2.0, 0.0), Pose::new(8.0, 2.0, 0.0));
+        let out = plan_and_check(&HybridAstar::default(), &grid, &pb);
+        let t = &out.tree;
+        assert_eq!(t.closed.len() as u64, out.solution.expansions);
+        assert!(!t.open.is_empty());
+        let chain = out.path_nodes();
+        assert_eq!(chain[0], NodeId(0));
+        assert_eq!(t.node(chain[0]).pose, pb.start);
+        for w in chain.windows(2) {
+            let (a, b) = (t.node(w[0]), t.node(w[1]));
+            assert_eq!(b.parent, Some(w[0]));
+            assert!(b.g > a.g);
+            assert_eq!(t.best[&b.key].0, b.g);
+        }
+        assert_eq!(out.tail.last(), Some(&pb.goal));
+    }
+
+    #[test]
+    fn a_walled_off_goal_is_no_path_before_any_search() {
+        // A closed box around the goal.
+        let grid = room(&[(60, 20, 90, 23), (60, 50, 90, 53), (60, 20, 63, 53), (87, 20, 90, 53)]);
+        let pb = problem(Pose::new(2.0, 2.0, 0.0), Pose::new(75.0 * 0.1, 3.6, 0.0));
+        let planner = HybridAstar::new(HybridAstarParams { max_expansions: 1, ..Default::default() });
+        match planner.plan(&pb, &env_of(grid), &Budget::unlimited()) {
+            Err(PlanError::NoPath(m)) => assert!(m.contains("not connected"), "{m}"),
+            other => panic!("expected no_path, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_gap_too_narrow_for_the_disc_is_no_path() {
+        // A wall across the room with a 0.5 m gap: too narrow for a 0.6 m disc.
+        let grid = room(&[(48, 0, 52, 40), (48, 45, 52, 80)]);
+        let pb = problem(Pose::new(2.0, 2.0, 0.0), Pose::new(8.0, 2.0, 0.0));
+        let planner = HybridAstar::new(HybridAstarParams { max_expansions: 1, ..Default::default() });
+        assert!(matches!(planner.plan(&pb, &env_of(grid), &Budget::unlimited()), Err(PlanError::NoPath(_))));
+    }
+
+    #[test]
+    fn the_expansion_cap_is_no_path() {
+        let grid = room(&[(48, 0, 52, 55)]);
+        let pb = problem(Pose::new(2.0, 2.0, 0.0), Pose::new(8.0, 2.0, 0.0));
+        let planner = HybridAstar::new(HybridAstarParams { max_expansions: 5, ..Default::default() });
+        match planner.plan(&pb, &env_of(grid), &Budget::unlimited()) {
+            Err(PlanError::NoPath(m)) => assert!(m.contains("gave up"), "{m}"),
+            other => panic!("expected no_path, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn endpoint_errors() {
+        let grid = room(&[(40, 40, 50, 50)]);
+        let env = env_of(grid);
+        let p = HybridAstar::default();
+        let b = Budget::unlimited();
+        let free = Pose::new(1.0, 1.0, 0.0);
+        let r = p.plan(&problem(Pose::new(4.5, 4.5, 0.0), free), &env, &b);
+        assert!(matches!(r, Err(PlanError::StartBlocked { .. })), "{r:?}");
+        // Free cell but the disc touches the block.
+        let r = p.plan(&problem(free, Pose::new(3.85, 4.5, 0.0)), &env, &b);
+        assert!(matches!(r, Err(PlanError::GoalBlocked { .. })), "{r:?}");
+        let r = p.plan(&problem(Pose::new(-1.0, 1.0, 0.0), free), &env, &b);
+        assert!(matches!(r, Err(PlanError::OutOfBounds { which: "start", .. })), "{r:?}");
+        let r = p.plan(&problem(free, Pose::new(1.0, 8.5, 0.0)), &env, &b);
+        assert!(matches!(r, Err(PlanError::OutOfBounds { which: "goal", .. })), "{r:?}");
+        let bad = Problem { robot: RobotModel { radius_m: 0.3, min_turning_radius_m: 0.0 }, ..problem(free, Pose::new(5.0, 1.0, 0.0)) };
+        assert!(matches!(p.plan(&bad, &env, &b), Err(PlanError::Invalid(_))));
+    }
+
+    #[test]
+    fn a_tiny_time_limit_on_a_big_problem_times_out() {
+        let w = generate::maze(1);
+        let env = env_of(w.grid.clone());
+        let pb = problem(w.start, w.goal);
+        let p = HybridAstar::default();
+        match p.plan(&pb, &env, &Budget::with_time_limit(0.0)) {
+            Err(PlanError::Timeout { expansions, .. }) => assert_eq!(expansions, 0),
+            other => panic!("expected timeout, got {other:?}"),
+        }
+        // A cancel flag set mid-search is seen at the next poll.
+        let flag = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        // Plain A* with the Euclidean heuristic needs seconds here: the flag comes first.
+        let slow = HybridAstar::new(HybridAstarParams {
+            heuristic: Heuristic::Euclidean,
+            heuristic_weight: 1.0,
+            budget_check_interval: 64,
+            ..Default::default()
+        });
+        let budget = Budget::unlimited().with_cancel(flag.clone());
+        let setter = std::thread::spawn(move || {
+            std::thread::sleep(std::time::Duration::from_millis(300));
+            flag.store(true, std::sync::atomic::Ordering::Relaxed);
+        });
+        let r = slow.plan(&pb, &env, &budget);
+        setter.join().unwrap();
+        match r {
+            Err(PlanError::Timeout { expansions, .. }) => assert!(expansions >= 64 && expansions % 64 == 0),
+            other => panic!("expected timeout, got {:?}", other.map(|s| s.expansions)),
+        }
+    }
+
+    #[test]
+    fn solves_generated_mazes_and_warehouses() {
+        for seed in 0..3 {
+            for w in [generate::maze(seed), generate::warehouse(seed)] {
+                let pb = problem(w.start, w.goal);
+                let out = plan_and_check(&HybridAstar::default(), &w.grid, &pb);
+                assert!(out.solution.length_m < 3.0 * distance(&w.start, &w.goal), "{}", out.solution.length_m);
+            }
+        }
+    }
+
+    #[test]
+    fn euclidean_heuristic_solves_a_warehouse() {
+        let w = generate::warehouse(0);
+        let planner = HybridAstar::new(HybridAstarParams { heuristic: Heuristic::Euclidean, ..Default::default() });
+        plan_and_check(&planner, &w.grid, &problem(w.start, w.goal));
+    }
+
+    #[test]
+    fn start_equal_to_goal_is_a_one_segment_path() {
+        let pose = Pose::new(3.0, 3.0, PI / 3.0);
+        let out = plan_and_check(&HybridAstar::default(), &room(&[]), &problem(pose, pose));
+        assert!(out.solution.length_m < 1e-9);
+    }
+}
+
+#[cfg(test)]
+mod debug_tmp {
+    use super::*;
+    use crate::grid::generate;
+    use std::sync::Arc;
+    #[test]
+    #[ignore]
+    fn debug_worlds() {
+        let seed: u64 = std::env::var("SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(0);
+        for w in [generate::maze(seed), generate::warehouse(seed)] {
+            let env = Env::new(Arc::new(w.grid.clone()), false);
+            let o = ObstacleHeuristic::new(&env, &w.goal, 0.3, 2);
+            eprintln!("start {:?} goal {:?} raw {:?} lb {:?}", w.start, w.goal, o.raw_distance(w.start.x, w.start.y), o.lower_bound(w.start.x, w.start.y));
+            for lim in [1.0, 1.1, 1.2, 1.3, 1.5, 2.0] {
+                let p = HybridAstar::new(HybridAstarParams { max_expansions: 200000, heuristic_weight: lim, ..Default::default() });
+                let t = std::time::Instant::now();
+                let r = p.plan(&Problem { start: w.start, goal: w.goal, robot: crate::search::RobotModel { radius_m: 0.3, min_turning_radius_m: 1.0 } }, &env, &Budget::unlimited());
+                eprintln!("{lim}: {:?} {:?}", r.as_ref().map(|s| (s.length_m, s.expansions)).map_err(|e| e.to_string()), t.elapsed());
+            }
+            if std::env::var("ASCII").is_err() { continue; }
+            // print the ascii of the grid downsampled by 10
+            for cy in (0..40).rev() {
+                let mut s = String::new();
+                for cx in 0..50 {
+                    let b = w.grid.is_blocked(cx * 10 + 5, cy * 10 + 5, false);
+                    s.push(if b { '#' } else { '.' });
+                }
+                eprintln!("{s}");
+            }
+        }
     }
 }

@@ -1,0 +1,117 @@
+//! Analytic expansion: the shortest obstacle-free Dubins curve from a search node to the goal
+//! pose (dubins_paths crate), cut into chord pieces and accepted only if every piece passes
+//! [`Env::segment_free`]. On success the search ends with this curve as the path's tail,
+//! which ends exactly at the goal pose.
+use super::motion::pieces_for;
+use crate::collision::Env;
+use crate::geom::{distance, drive_arc, Pose};
+use dubins_paths::f64::{DubinsPath, PosRot};
+use dubins_paths::SegmentType;
+
+/// How a Dubins shot is cut and checked.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShotSpec {
+    /// Turning radius, metres.
+    pub turning_radius_m: f64,
+    /// Longest chord piece, metres (`2 * resolution`).
+    pub max_piece_m: f64,
+    /// Largest chord-to-arc distance, metres.
+    pub max_chord_error_m: f64,
+    /// Robot disc radius, metres.
+    pub robot_radius_m: f64,
+}
+
+/// The poses of the shortest Dubins curve from `from` to `goal`, excluding `from` and ending
+/// exactly at `goal`, if every chord piece is collision free; `None` otherwise.
+pub fn dubins_shot(env: &Env, from: &Pose, goal: &Pose, spec: &ShotSpec) -> Option<Vec<Pose>> {
+    if distance(from, goal) < 1e-9 && crate::geom::angle_diff(from.theta, goal.theta).abs() < 1e-9 {
+        return Some(vec![*goal]);
+    }
+    let rho = spec.turning_radius_m;
+    let q0 = PosRot::from_floats(from.x, from.y, from.theta);
+    let q1 = PosRot::from_floats(goal.x, goal.y, goal.theta);
+    let path = DubinsPath::shortest_from(q0, q1, rho).ok()?;
+    let types = path.path_type.to_segment_types();
+    let mut out = Vec::new();
+    let mut seg_start = *from;
+    let mut prev = *from;
+    let r = spec.robot_radius_m;
+    for (i, ty) in types.iter().enumerate() {
+        let len = path.segment_length(i);
+        if len <= 0.0 {
+            continue;
+        }
+        let curvature = match ty {
+            SegmentType::L => 1.0 / rho,
+            SegmentType::R => -1.0 / rho,
+            SegmentType::S => 0.0,
+        };
+        let n = pieces_for(len, curvature, spec.max_piece_m, spec.max_chord_error_m);
+        for k in 1..=n {
+            let p = drive_arc(&seg_start, curvature, len * k as f64 / n as f64);
+            if distance(&prev, &p) < 1e-9 {
+                continue;
+            }
+            if !env.segment_free(prev.x, prev.y, p.x, p.y, r) {
+                return None;
+            }
+            out.push(p);
+            prev = p;
+        }
+        seg_start = drive_arc(&seg_start, curvature, len);
+    }
+    // Replace the computed end (equal to the goal up to rounding) by the goal itself, and
+    // check the last piece as it will be returned.
+    let before = if out.len() >= 2 { out[out.len() - 2] } else { *from };
+    match out.last_mut() {
+        Some(last) if distance(last, goal) < 1e-6 => *last = *goal,
+        Some(_) => return None,
+        None => {
+            if distance(from, goal) > 1e-6 {
+                return None;
+            }
+            out.push(*goal);
+        }
+    }
+    if !env.segment_free(before.x, before.y, goal.x, goal.y, r) {
+        return None;
+    }
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::OccupancyGrid;
+    use std::sync::Arc;
+
+    fn spec() -> ShotSpec {
+        ShotSpec { turning_radius_m: 1.0, max_piece_m: 0.2, max_chord_error_m: 0.002, robot_radius_m: 0.3 }
+    }
+
+    #[test]
+    fn a_free_shot_ends_exactly_at_the_goal_in_short_pieces() {
+        let env = Env::new(Arc::new(OccupancyGrid::free(100, 100, 0.1, (0.0, 0.0)).unwrap()), false);
+        let from = Pose::new(2.0, 2.0, 0.0);
+        let goal = Pose::new(7.0, 6.0, std::f64::consts::PI);
+        let tail = dubins_shot(&env, &from, &goal, &spec()).unwrap();
+        assert_eq!(*tail.last().unwrap(), goal);
+        let mut prev = from;
+        for p in &tail {
+            assert!(distance(&prev, p) <= 0.2 + 1e-12);
+            prev = *p;
+        }
+    }
+
+    #[test]
+    fn a_wall_in_the_way_refuses_the_shot() {
+        let mut g = OccupancyGrid::free(100, 100, 0.1, (0.0, 0.0)).unwrap();
+        for cy in 0..100 {
+            g.set(50, cy, 100);
+        }
+        let env = Env::new(Arc::new(g), false);
+        let from = Pose::new(2.0, 5.0, 0.0);
+        let goal = Pose::new(8.0, 5.0, 0.0);
+        assert!(dubins_shot(&env, &from, &goal, &spec()).is_none());
+    }
+}

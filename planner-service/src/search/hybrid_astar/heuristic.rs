@@ -1,0 +1,226 @@
+//! Cost-to-goal estimates for Hybrid-A*: the paper's Euclidean distance (eq. 5), the
+//! obstacle-free Dubins distance, and a 2-D Dijkstra distance from the goal over a coarse
+//! copy of the grid inflated by the robot's radius, which also tells early whether the start
+//! can reach the goal at all.
+use crate::collision::Env;
+use crate::geom::Pose;
+use dubins_paths::f64::{DubinsPath, PosRot};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+/// Which estimate of the cost to the goal guides the search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Heuristic {
+    /// Straight-line distance to the goal (paper eq. 5). Ignores obstacles and heading.
+    Euclidean,
+    /// `max(Dubins distance at the turning radius, 2-D obstacle distance)`: the first knows
+    /// the robot cannot turn on the spot, the second knows the walls.
+    #[default]
+    DubinsAndObstacle,
+}
+
+/// Largest ratio of the 8-connected (octile) distance to the Euclidean one, reached at
+/// 22.5 degrees: `cos(pi/8) + (sqrt(2) - 1) * sin(pi/8)`.
+const OCTILE_OVER_EUCLID: f64 = 1.082_392_200_292_394;
+
+/// Length of the shortest forward path of turning radius `rho` from `from` to `to`,
+/// ignoring obstacles; the Euclidean distance if the Dubins solver finds none.
+pub fn dubins_distance(from: &Pose, to: &Pose, rho: f64) -> f64 {
+    let q0 = PosRot::from_floats(from.x, from.y, from.theta);
+    let q1 = PosRot::from_floats(to.x, to.y, to.theta);
+    match DubinsPath::shortest_from(q0, q1, rho) {
+        Ok(p) => p.length(),
+        Err(_) => crate::geom::distance(from, to),
+    }
+}
+
+/// Distance from the goal through cells the robot's disc can occupy, on a grid coarsened by
+/// `factor`, computed once per query by Dijkstra from the goal (8-connected).
+///
+/// A fine cell counts as passable when its distance-field value is at least
+/// `radius - (1/sqrt(2) - 1/2) * resolution`: that is the smallest value a cell can have and
+/// still hold a disc centre the collision check accepts (the field is measured between cell
+/// centres, the check against cell squares), so every reachable pose lies in a passable
+/// cell. A coarse cell is passable when any of its fine cells is. The coarse grid therefore
+/// over-approximates the free space, and its distances, divided by the worst octile/Euclid
+/// ratio and reduced by a coarse cell diagonal, stay below the true shortest drivable length.
+/// The same over-approximation makes "start unreachable here" a proof that no path exists.
+#[derive(Debug, Clone)]
+pub struct ObstacleHeuristic {
+    factor: usize,
+    width: usize,
+    height: usize,
+    cell_m: f64,
+    origin: (f64, f64),
+    /// Octile distance from the goal's coarse cell, metres; infinite where unreachable.
+    dist_m: Vec<f32>,
+    /// Cells settled by the Dijkstra (for reporting).
+    settled: usize,
+}
+
+impl ObstacleHeuristic {
+    /// Runs the 2-D Dijkstra from `goal` over `env`'s grid coarsened by `factor` (>= 1), for a
+    /// disc of `radius` metres.
+    pub fn new(env: &Env, goal: &Pose, radius: f64, factor: usize) -> Self {
+        let factor = factor.max(1);
+        let field = env.field();
+        let res = env.grid().resolution();
+        let (fw, fh) = (field.width(), field.height());
+        let (w, h) = (fw.div_ceil(factor), fh.div_ceil(factor));
+        let threshold = radius - (std::f64::consts::FRAC_1_SQRT_2 - 0.5) * res - 1e-6;
+        let mut passable = vec![false; w * h];
+        for cy in 0..fh {
+            let row = (cy / factor) * w;
+            for cx in 0..fw {
+                if field.at_cell(cx, cy) >= threshold && field.at_cell(cx, cy) > 0.0 {
+                    passable[row + cx / factor] = true;
+                }
+            }
+        }
+        let cell_m = res * factor as f64;
+        let mut dist_m = vec![f32::INFINITY; w * h];
+        let mut settled = 0usize;
+        let origin = env.grid().origin();
+        let goal_cell = env
+            .grid()
+            .world_to_cell(goal.x, goal.y)
+            .map(|(cx, cy)| (cx / factor, cy / factor));
+        if let Some((gx, gy)) = goal_cell {
+            let gi = gy * w + gx;
+            if passable[gi] {
+                // Non-negative f32 order like their bit patterns, so the heap holds u32 keys.
+                let mut heap = BinaryHeap::new();
+                dist_m[gi] = 0.0;
+                heap.push(Reverse((0u32, gi as u32)));
+                let straight = cell_m as f32;
+                let diagonal = (cell_m * std::f64::consts::SQRT_2) as f32;
+                while let Some(Reverse((bits, i))) = heap.pop() {
+                    let i = i as usize;
+                    let d = f32::from_bits(bits);
+                    if d > dist_m[i] {
+                        continue;
+                    }
+                    settled += 1;
+                    let (x, y) = ((i % w) as i64, (i / w) as i64);
+                    for (dx, dy) in [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)] {
+                        let (nx, ny) = (x + dx, y + dy);
+                        if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                            continue;
+                        }
+                        let j = ny as usize * w + nx as usize;
+                        if !passable[j] {
+                            continue;
+                        }
+                        let nd = d + if dx != 0 && dy != 0 { diagonal } else { straight };
+                        if nd < dist_m[j] {
+                            dist_m[j] = nd;
+                            heap.push(Reverse((nd.to_bits(), j as u32)));
+                        }
+                    }
+                }
+            }
+        }
+        ObstacleHeuristic { factor, width: w, height: h, cell_m, origin, dist_m, settled }
+    }
+
+    fn coarse_index(&self, x: f64, y: f64) -> Option<usize> {
+        let cx = ((x - self.origin.0) / self.cell_m).floor();
+        let cy = ((y - self.origin.1) / self.cell_m).floor();
+        if cx < 0.0 || cy < 0.0 || cx >= self.width as f64 || cy >= self.height as f64 {
+            return None;
+        }
+        Some(cy as usize * self.width + cx as usize)
+    }
+
+    /// The raw octile distance (metres) from the goal's coarse cell to the coarse cell of
+    /// `(x, y)`; `None` when that cell is unreachable or outside the map.
+    pub fn raw_distance(&self, x: f64, y: f64) -> Option<f64> {
+        let d = self.dist_m[self.coarse_index(x, y)?];
+        d.is_finite().then_some(d as f64)
+    }
+
+    /// A lower bound on the drivable length from `(x, y)` to the goal; `None` when no path
+    /// can exist from there.
+    pub fn lower_bound(&self, x: f64, y: f64) -> Option<f64> {
+        let d = self.raw_distance(x, y)?;
+        Some((d / OCTILE_OVER_EUCLID - std::f64::consts::SQRT_2 * self.cell_m).max(0.0))
+    }
+
+    /// Whether `(x, y)` can possibly reach the goal.
+    pub fn reachable(&self, x: f64, y: f64) -> bool {
+        self.raw_distance(x, y).is_some()
+    }
+
+    /// The coarsening factor.
+    pub fn factor(&self) -> usize {
+        self.factor
+    }
+
+    /// Coarse cells settled by the Dijkstra.
+    pub fn settled(&self) -> usize {
+        self.settled
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::OccupancyGrid;
+    use std::sync::Arc;
+
+    fn walled(w: usize, h: usize, wall_x: usize, gap: Option<(usize, usize)>) -> Env {
+        let mut g = OccupancyGrid::free(w, h, 0.1, (0.0, 0.0)).unwrap();
+        for cy in 0..h {
+            let in_gap = gap.is_some_and(|(a, b)| cy >= a && cy < b);
+            if !in_gap {
+                g.set(wall_x, cy, 100);
+                g.set(wall_x + 1, cy, 100);
+            }
+        }
+        Env::new(Arc::new(g), false)
+    }
+
+    #[test]
+    fn a_wall_cuts_the_goal_off_and_a_gap_reconnects_it() {
+        let goal = Pose::new(4.5, 2.0, 0.0);
+        let env = walled(60, 40, 30, None);
+        for factor in [1, 2, 3] {
+            let h = ObstacleHeuristic::new(&env, &goal, 0.3, factor);
+            assert!(!h.reachable(1.0, 2.0), "factor {factor}");
+            assert!(h.reachable(4.0, 1.0));
+        }
+        let env = walled(60, 40, 30, Some((10, 20)));
+        let h = ObstacleHeuristic::new(&env, &goal, 0.3, 2);
+        assert!(h.reachable(1.0, 2.0));
+        // A gap of 1 m lets a 0.3 m disc through but not a 0.6 m one.
+        assert!(!ObstacleHeuristic::new(&env, &goal, 0.6, 1).reachable(1.0, 2.0));
+    }
+
+    #[test]
+    fn the_bound_stays_below_the_euclidean_distance_in_free_space() {
+        let g = OccupancyGrid::free(200, 150, 0.1, (0.0, 0.0)).unwrap();
+        let env = Env::new(Arc::new(g), false);
+        let goal = Pose::new(17.3, 12.1, 0.0);
+        for factor in [1, 2, 3] {
+            let h = ObstacleHeuristic::new(&env, &goal, 0.3, factor);
+            for i in 0..40 {
+                for j in 0..30 {
+                    let (x, y) = (0.45 + i as f64 * 0.47, 0.4 + j as f64 * 0.46);
+                    let lb = h.lower_bound(x, y).unwrap();
+                    let e = (x - goal.x).hypot(y - goal.y);
+                    assert!(lb <= e + 1e-9, "({x},{y}) {lb} > {e}");
+                    assert!(lb >= e - 2.0, "bound too weak: {lb} vs {e}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn dubins_distance_knows_the_robot_cannot_turn_on_the_spot() {
+        let a = Pose::new(0.0, 0.0, 0.0);
+        assert!((dubins_distance(&a, &Pose::new(5.0, 0.0, 0.0), 1.0) - 5.0).abs() < 1e-9);
+        // Facing away from a goal 1 m behind: at least a half turn.
+        let d = dubins_distance(&a, &Pose::new(-1.0, 0.0, std::f64::consts::PI), 1.0);
+        assert!(d > 3.0, "{d}");
+    }
+}
