@@ -13,6 +13,8 @@
 //! - [`path_check`]: an independent checker of the path contract, for tests.
 //! - [`predict`]: motion in message time and closed-form first contact of two discs.
 //! - [`sensing`]: sensor range and field of view.
+//! - [`replan`]: NO-MOPP local replanning: predicted conflicts, follow / wait / stop, and
+//!   the sub-path repair.
 //! - [`error`]: [`error::PlanError`], one variant per wire error code.
 //! - [`cli`]: the `planner-service plan` command.
 //! - `service` (feature `service`): `planner-service serve`.
@@ -25,6 +27,7 @@ pub mod geom;
 pub mod grid;
 pub mod path_check;
 pub mod predict;
+pub mod replan;
 pub mod search;
 pub mod sensing;
 

@@ -1,0 +1,505 @@
+//! NO-MOPP local replanning, the decision (paper section III.D.2-4, Algorithm 2): given a
+//! tracked path, the robot's last state and what moves around it, is a collision predicted,
+//! and if so: follow a repaired sub-path, wait, or stop.
+//!
+//! Pure and deterministic: every time is a world `stamp` passed in, nothing reads a clock,
+//! and the sub-path search is handed in as a [`Repair`] so this module owns only the
+//! decision. The steps, in the paper's order:
+//! 1. **Sense** (III.D.3): only obstacles the robot's sensor sees count ([`Sensor::sees`]);
+//!    other robots of the fleet are known through the service and always count.
+//! 2. **Predict** (III.D.4, eqs. 7-10): the robot drives the rest of its path at its speed
+//!    from its last state; each obstacle moves as predicted ([`predict::first_contact`],
+//!    closed form). The earliest contact within `horizon_s` is the one acted on.
+//! 3. **Decide**: no contact, nothing to do (a spurious replan is a defect). Contact and the
+//!    obstacle at least `safety_distance_m` away (surface to surface): replan the sub-path
+//!    from a point `lead` ahead of the robot to a rejoin point past the contact. Closer: wait
+//!    until the conflict clears. Neither possible: stop.
+//!
+//! The sub-path search itself is [`window::WindowRepair`] (see its docs for why).
+pub mod window;
+
+use crate::collision::Env;
+use crate::geom::Pose;
+use crate::predict::{first_contact, project_onto_path, Contact, Trajectory};
+use crate::search::RobotModel;
+use crate::sensing::Sensor;
+
+/// Tunables of the decision, with the documented defaults.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReplanParams {
+    /// How far ahead contacts are predicted, seconds. Default 10.
+    pub horizon_s: f64,
+    /// Surface-to-surface distance below which the robot waits instead of swerving,
+    /// metres. Default 1.0 (a robot at 1 m/s covers it in 1 s, more than a replan takes).
+    pub safety_distance_m: f64,
+    /// The repaired sub-path starts where the robot will be after this long, seconds.
+    /// Default 0.5.
+    pub reaction_s: f64,
+    /// ... and at least this far ahead of it, metres. Default 0.5.
+    pub min_lead_m: f64,
+    /// The sub-path rejoins the old path this far past the end of the contact zone,
+    /// metres. Default 2.0.
+    pub rejoin_margin_m: f64,
+    /// Resolution of the wait search, seconds. Default 0.25.
+    pub wait_step_s: f64,
+    /// Extra separation the repaired path keeps from predicted obstacle positions, metres.
+    /// Default 0.1.
+    pub clearance_margin_m: f64,
+    /// Speed assumed for a robot that reports standing still (it is about to drive its
+    /// plan), m/s; its own cruise speed is used when known. Default 1.0.
+    pub assumed_speed_mps: f64,
+}
+
+impl Default for ReplanParams {
+    fn default() -> Self {
+        ReplanParams {
+            horizon_s: 10.0,
+            safety_distance_m: 1.0,
+            reaction_s: 0.5,
+            min_lead_m: 0.5,
+            rejoin_margin_m: 2.0,
+            wait_step_s: 0.25,
+            clearance_margin_m: 0.1,
+            assumed_speed_mps: 1.0,
+        }
+    }
+}
+
+/// Something that moves and may collide: an obstacle or another robot.
+#[derive(Debug, Clone)]
+pub struct Mover {
+    /// Its id (obstacle id, or robot id for fleet members).
+    pub id: String,
+    /// Its predicted motion.
+    pub trajectory: Trajectory,
+    /// Whether the robot's sensor must see it first (true for obstacles; fleet members are
+    /// known through the service).
+    pub needs_sensing: bool,
+}
+
+/// The robot whose plan is being watched.
+#[derive(Debug, Clone, Copy)]
+pub struct Watched<'a> {
+    /// The path it follows.
+    pub path: &'a [Pose],
+    /// Its disc and turning radius.
+    pub robot: RobotModel,
+    /// Its sensor.
+    pub sensor: Sensor,
+    /// Its cruise speed, m/s.
+    pub cruise_speed_mps: f64,
+    /// Last reported pose.
+    pub pose: Pose,
+    /// Last reported speed, m/s.
+    pub speed_mps: f64,
+    /// Stamp of that report, world seconds.
+    pub stamp: f64,
+    /// Index of the path segment it was last known to be on (it does not drive backwards).
+    pub progress_index: usize,
+}
+
+/// A predicted conflict, as reported in a Replan's reason.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Conflict {
+    /// The mover's id.
+    pub mover_id: String,
+    /// Predicted contact point.
+    pub at: (f64, f64),
+    /// Seconds from the state's stamp to the contact.
+    pub time_to_collision_s: f64,
+    /// Surface-to-surface distance now, metres.
+    pub distance_now_m: f64,
+}
+
+/// What the service should push.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Decision {
+    /// Nothing predicted to collide: push nothing.
+    Clear,
+    /// Follow `subpath` in place of `path[from_index..=rejoin_index]`.
+    Follow {
+        /// The conflict avoided.
+        conflict: Conflict,
+        /// First replaced index of the old path.
+        from_index: usize,
+        /// Last replaced index of the old path.
+        rejoin_index: usize,
+        /// The new poses, from `path[from_index]` to `path[rejoin_index]` inclusive.
+        subpath: Vec<Pose>,
+        /// The whole new path.
+        path: Vec<Pose>,
+    },
+    /// Hold position for `wait_s`, then go on along the same path.
+    Wait {
+        /// The conflict avoided.
+        conflict: Conflict,
+        /// How long, seconds.
+        wait_s: f64,
+    },
+    /// No safe sub-path and no sensible wait.
+    Stop {
+        /// The conflict that could not be avoided.
+        conflict: Conflict,
+    },
+}
+
+/// A sub-path search problem handed to a [`Repair`].
+#[derive(Debug, Clone)]
+pub struct RepairProblem<'a> {
+    /// Where the sub-path starts (a pose of the old path).
+    pub from: Pose,
+    /// Where it must end (a pose of the old path).
+    pub to: Pose,
+    /// World time at which the robot will be at `from`.
+    pub t_from: f64,
+    /// The robot's speed along the sub-path, m/s.
+    pub speed_mps: f64,
+    /// The robot.
+    pub robot: RobotModel,
+    /// The movers to keep clear of, in time.
+    pub movers: &'a [Mover],
+    /// Extra separation, metres.
+    pub clearance_margin_m: f64,
+}
+
+/// Finds a collision-free sub-path (static map and movers in time), start and end included.
+pub trait Repair {
+    /// The sub-path from `problem.from` to `problem.to`, or `None`.
+    fn repair(&self, env: &Env, problem: &RepairProblem<'_>) -> Option<Vec<Pose>>;
+}
+
+fn effective_speed(w: &Watched<'_>, params: &ReplanParams) -> f64 {
+    if w.speed_mps > 0.05 {
+        w.speed_mps
+    } else if w.cruise_speed_mps > 0.0 {
+        w.cruise_speed_mps
+    } else {
+        params.assumed_speed_mps
+    }
+}
+
+/// The earliest predicted contact between the robot (driving its path) and any relevant
+/// mover within the horizon.
+pub fn earliest_conflict(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams) -> Option<(Conflict, Contact, usize)> {
+    let (s0, _, _) = project_onto_path(w.path, w.pose.x, w.pose.y, w.progress_index);
+    let speed = effective_speed(w, params);
+    let me = Trajectory::along_path(w.path, s0, w.stamp, speed, w.robot.radius_m);
+    let mut best: Option<(Conflict, Contact, usize)> = None;
+    for (i, m) in movers.iter().enumerate() {
+        let (mx, my) = m.trajectory.position(w.stamp);
+        if m.needs_sensing && !w.sensor.sees(&w.pose, mx, my, m.trajectory.radius) {
+            continue;
+        }
+        let Some(c) = first_contact(&me, &m.trajectory, w.stamp, w.stamp + params.horizon_s) else { continue };
+        if best.as_ref().is_some_and(|b| b.1.t <= c.t) {
+            continue;
+        }
+        let distance_now_m = (mx - w.pose.x).hypot(my - w.pose.y) - w.robot.radius_m - m.trajectory.radius;
+        let conflict = Conflict {
+            mover_id: m.id.clone(),
+            at: c.point(w.robot.radius_m, m.trajectory.radius),
+            time_to_collision_s: c.t - w.stamp,
+            distance_now_m,
+        };
+        best = Some((conflict, c, i));
+    }
+    best
+}
+
+/// The shortest wait (a multiple of `wait_step_s`, up to the horizon) after which driving
+/// the same path meets none of `movers` within the horizon, with the robot standing still
+/// meanwhile. `None` if the robot would be hit while standing, or no wait within the
+/// horizon clears the conflict.
+pub fn wait_to_clear(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams) -> Option<f64> {
+    let (s0, _, _) = project_onto_path(w.path, w.pose.x, w.pose.y, w.progress_index);
+    let speed = effective_speed(w, params);
+    let here = Trajectory::stationary(w.pose.x, w.pose.y, w.robot.radius_m);
+    let relevant: Vec<&Mover> = movers
+        .iter()
+        .filter(|m| {
+            let (mx, my) = m.trajectory.position(w.stamp);
+            !m.needs_sensing || w.sensor.sees(&w.pose, mx, my, m.trajectory.radius)
+        })
+        .collect();
+    let steps = (params.horizon_s / params.wait_step_s).ceil() as usize;
+    for k in 1..=steps {
+        let wait = k as f64 * params.wait_step_s;
+        let t_go = w.stamp + wait;
+        // Standing still until t_go must be safe...
+        if relevant.iter().any(|m| first_contact(&here, &m.trajectory, w.stamp, t_go).is_some()) {
+            return None;
+        }
+        // ... and so must driving on from then.
+        let me = Trajectory::along_path(w.path, s0, t_go, speed, w.robot.radius_m);
+        if relevant.iter().all(|m| first_contact(&me, &m.trajectory, t_go, t_go + params.horizon_s).is_none()) {
+            return Some(wait);
+        }
+    }
+    None
+}
+
+/// Index of the first pose at or after arc length `s` (the last pose if past the end).
+fn index_at_or_after(path: &[Pose], s: f64) -> usize {
+    let mut acc = 0.0;
+    for i in 0..path.len().saturating_sub(1) {
+        if acc >= s {
+            return i;
+        }
+        acc += (path[i + 1].x - path[i].x).hypot(path[i + 1].y - path[i].y);
+    }
+    path.len().saturating_sub(1)
+}
+
+/// The full decision for one watched robot.
+pub fn decide(env: &Env, w: &Watched<'_>, movers: &[Mover], params: &ReplanParams, repair: &dyn Repair) -> Decision {
+    let Some((conflict, contact, _)) = earliest_conflict(w, movers, params) else { return Decision::Clear };
+    let speed = effective_speed(w, params);
+    let too_close = conflict.distance_now_m < params.safety_distance_m;
+    if !too_close {
+        if let Some(d) = try_repair(env, w, movers, params, repair, &conflict, &contact, speed) {
+            return d;
+        }
+    }
+    match wait_to_clear(w, movers, params) {
+        Some(wait_s) => Decision::Wait { conflict, wait_s },
+        None if too_close => {
+            // Waiting does not help (it would be hit standing): swerving is the last resort.
+            try_repair(env, w, movers, params, repair, &conflict, &contact, speed)
+                .unwrap_or(Decision::Stop { conflict })
+        }
+        None => Decision::Stop { conflict },
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn try_repair(
+    env: &Env,
+    w: &Watched<'_>,
+    movers: &[Mover],
+    params: &ReplanParams,
+    repair: &dyn Repair,
+    conflict: &Conflict,
+    contact: &Contact,
+    speed: f64,
+) -> Option<Decision> {
+    let path = w.path;
+    let (s0, _, _) = project_onto_path(path, w.pose.x, w.pose.y, w.progress_index);
+    let lead = (speed * params.reaction_s).max(params.min_lead_m);
+    let from_index = index_at_or_after(path, s0 + lead);
+    // Where the robot would be at contact, plus the discs' extent and the margin.
+    let (s_contact, _, _) = project_onto_path(path, contact.a.0, contact.a.1, w.progress_index);
+    let extent = w.robot.radius_m + movers.iter().find(|m| m.id == conflict.mover_id).map_or(0.0, |m| m.trajectory.radius);
+    let mut rejoin_margin = params.rejoin_margin_m;
+    for _ in 0..3 {
+        let rejoin_index = index_at_or_after(path, s_contact + 2.0 * extent + rejoin_margin).max(from_index + 1);
+        if rejoin_index >= path.len() || from_index >= rejoin_index {
+            return None;
+        }
+        let mut s_from = 0.0;
+        for i in 0..from_index {
+            s_from += (path[i + 1].x - path[i].x).hypot(path[i + 1].y - path[i].y);
+        }
+        let problem = RepairProblem {
+            from: path[from_index],
+            to: path[rejoin_index],
+            t_from: w.stamp + (s_from - s0).max(0.0) / speed,
+            speed_mps: speed,
+            robot: w.robot,
+            movers,
+            clearance_margin_m: params.clearance_margin_m,
+        };
+        if let Some(sub) = repair.repair(env, &problem) {
+            let mut new_path = Vec::with_capacity(path.len() + sub.len());
+            new_path.extend_from_slice(&path[..from_index]);
+            new_path.extend_from_slice(&sub);
+            new_path.extend_from_slice(&path[rejoin_index + 1..]);
+            // The whole new path must be clear from now on, not only the sub-path.
+            let check = Watched { path: &new_path, progress_index: w.progress_index.min(from_index), ..*w };
+            if earliest_conflict(&check, movers, params).is_none() {
+                return Some(Decision::Follow {
+                    conflict: conflict.clone(),
+                    from_index,
+                    rejoin_index,
+                    subpath: sub,
+                    path: new_path,
+                });
+            }
+        }
+        rejoin_margin *= 2.0;
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::window::WindowRepair;
+    use super::*;
+    use crate::grid::OccupancyGrid;
+    use std::sync::Arc;
+
+    /// 30 x 12 m open floor at 0.1 m, robot driving +x along y = 6.
+    fn floor() -> (Env, Vec<Pose>) {
+        let g = OccupancyGrid::free(300, 120, 0.1, (0.0, 0.0)).unwrap();
+        let path: Vec<Pose> = (0..=250).map(|i| Pose::new(2.0 + i as f64 * 0.1, 6.0, 0.0)).collect();
+        (Env::new(Arc::new(g), false), path)
+    }
+
+    fn watched(path: &[Pose], stamp: f64) -> Watched<'_> {
+        Watched {
+            path,
+            robot: RobotModel { radius_m: 0.3, min_turning_radius_m: 1.0 },
+            sensor: Sensor { range_m: 10.0, fov_deg: 360.0 },
+            cruise_speed_mps: 1.0,
+            pose: path[0],
+            speed_mps: 1.0,
+            stamp,
+            progress_index: 0,
+        }
+    }
+
+    fn obstacle(id: &str, x: f64, y: f64, vx: f64, vy: f64, stamp: f64, r: f64) -> Mover {
+        Mover { id: id.into(), trajectory: Trajectory::linear(x, y, vx, vy, stamp, r), needs_sensing: true }
+    }
+
+    /// Independent judge: step the robot along `path` at `speed` from `t0` every 10 ms and
+    /// the obstacle by its own formula; the smallest centre distance minus both radii.
+    fn min_separation(path: &[Pose], speed: f64, t0: f64, ob: (f64, f64, f64, f64, f64, f64), r: f64) -> f64 {
+        let (ox, oy, vx, vy, stamp, or) = ob;
+        let mut cum = vec![0.0];
+        for w in path.windows(2) {
+            let d = ((w[1].x - w[0].x).powi(2) + (w[1].y - w[0].y).powi(2)).sqrt();
+            cum.push(cum.last().copied().unwrap_or(0.0) + d);
+        }
+        let total = *cum.last().unwrap();
+        let mut best = f64::INFINITY;
+        let mut k = 0usize;
+        let mut t = t0;
+        loop {
+            let s = ((t - t0) * speed).min(total);
+            while k + 1 < cum.len() - 1 && cum[k + 1] < s {
+                k += 1;
+            }
+            let seg = (cum[k + 1] - cum[k]).max(1e-12);
+            let u = ((s - cum[k]) / seg).clamp(0.0, 1.0);
+            let (x, y) = (path[k].x + u * (path[k + 1].x - path[k].x), path[k].y + u * (path[k + 1].y - path[k].y));
+            let (px, py) = (ox + vx * (t - stamp), oy + vy * (t - stamp));
+            best = best.min(((x - px).powi(2) + (y - py).powi(2)).sqrt() - r - or);
+            if s >= total && t > t0 + 40.0 {
+                break;
+            }
+            t += 0.01;
+            if t > t0 + 60.0 {
+                break;
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn a_parallel_far_obstacle_changes_nothing() {
+        let (env, path) = floor();
+        let w = watched(&path, 0.0);
+        let movers = [obstacle("o", 2.0, 8.0, 1.0, 0.0, 0.0, 0.4)];
+        assert_eq!(decide(&env, &w, &movers, &ReplanParams::default(), &WindowRepair::default()), Decision::Clear);
+    }
+
+    #[test]
+    fn a_crossing_obstacle_gets_a_detour_that_keeps_the_discs_apart() {
+        let (env, path) = floor();
+        let w = watched(&path, 10.0);
+        // Crosses the path at x = 9 going down, reaching y = 6 at t = 17: the robot is there too.
+        let ob = (9.0, 9.5, 0.0, -0.5, 10.0, 0.4);
+        let movers = [obstacle("o", ob.0, ob.1, ob.2, ob.3, ob.4, ob.5)];
+        let before = min_separation(&path, 1.0, 10.0, ob, 0.3);
+        assert!(before < 0.0, "the old path must collide for this test to mean anything: {before}");
+        match decide(&env, &w, &movers, &ReplanParams::default(), &WindowRepair::default()) {
+            Decision::Follow { path: new_path, from_index, rejoin_index, subpath, conflict } => {
+                assert_eq!(conflict.mover_id, "o");
+                assert!(conflict.time_to_collision_s > 0.0 && conflict.time_to_collision_s < 10.0);
+                assert_eq!(subpath.first(), Some(&path[from_index]));
+                assert_eq!(subpath.last(), Some(&path[rejoin_index]));
+                let after = min_separation(&new_path, 1.0, 10.0, ob, 0.3);
+                assert!(after > 0.0, "the new path still meets the obstacle: {after}");
+                assert!(env.first_blocked_segment(&new_path, 0.3).is_none());
+            }
+            other => {
+                // Waiting is also a correct answer if it keeps them apart.
+                let Decision::Wait { wait_s, .. } = other else { panic!("expected follow or wait, got {other:?}") };
+                assert!(wait_s > 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn a_close_crossing_obstacle_makes_the_robot_wait_long_enough() {
+        let (env, path) = floor();
+        let w = watched(&path, 0.0);
+        // 0.84 m (surface to surface) ahead-left, crossing the path at 0.5 m/s: too close to swerve.
+        let ob = (3.2, 6.8, 0.0, -0.5, 0.0, 0.3);
+        let movers = [obstacle("o", ob.0, ob.1, ob.2, ob.3, ob.4, ob.5)];
+        assert!(min_separation(&path, 1.0, 0.0, ob, 0.3) < 0.0, "the old plan must collide");
+        match decide(&env, &w, &movers, &ReplanParams::default(), &WindowRepair::default()) {
+            Decision::Wait { wait_s, conflict } => {
+                assert!(conflict.distance_now_m < ReplanParams::default().safety_distance_m);
+                // Stand still for wait_s, then drive: the independent judge must agree.
+                let standing = min_separation(&[path[0], path[0]], 1.0, 0.0, ob, 0.3);
+                assert!(standing > 0.0, "standing still it is hit: {standing}");
+                let after = min_separation(&path, 1.0, wait_s, ob, 0.3);
+                assert!(after > 0.0, "driving after the wait still meets it: {after}");
+            }
+            other => panic!("expected wait, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_stationary_obstacle_on_the_path_gets_a_detour() {
+        let (env, path) = floor();
+        let w = watched(&path, 0.0);
+        let movers = [obstacle("box", 12.0, 6.0, 0.0, 0.0, 0.0, 0.5)];
+        match decide(&env, &w, &movers, &ReplanParams::default(), &WindowRepair::default()) {
+            Decision::Follow { path: new_path, .. } => {
+                let d = new_path
+                    .iter()
+                    .map(|p| ((p.x - 12.0).powi(2) + (p.y - 6.0).powi(2)).sqrt())
+                    .fold(f64::INFINITY, f64::min);
+                assert!(d > 0.8, "detour passes {d} m from the box centre");
+                assert_eq!(new_path.last(), path.last());
+            }
+            other => panic!("expected follow, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn an_obstacle_behind_a_narrow_view_is_ignored_until_seen() {
+        let (env, path) = floor();
+        let mut w = watched(&path, 0.0);
+        w.sensor = Sensor { range_m: 10.0, fov_deg: 90.0 };
+        // Coming from behind-left, fast, to cross in front later: not in view now.
+        let movers = [obstacle("o", 0.5, 8.0, 1.2, -0.35, 0.0, 0.3)];
+        assert!(earliest_conflict(&w, &movers, &ReplanParams::default()).is_none());
+        w.sensor.fov_deg = 360.0;
+        assert!(earliest_conflict(&w, &movers, &ReplanParams::default()).is_some());
+        let _ = env;
+    }
+
+    #[test]
+    fn a_blocked_corridor_with_nothing_to_wait_for_is_stop() {
+        // A 1.2 m-wide corridor with a box parked in it: no detour, waiting never clears it.
+        let mut g = OccupancyGrid::free(300, 40, 0.1, (0.0, 0.0)).unwrap();
+        for cx in 0..300 {
+            for cy in 0..40 {
+                if !(14..26).contains(&cy) {
+                    g.set(cx, cy, 100);
+                }
+            }
+        }
+        let env = Env::new(Arc::new(g), false);
+        let path: Vec<Pose> = (0..=250).map(|i| Pose::new(2.0 + i as f64 * 0.1, 2.0, 0.0)).collect();
+        let w = watched(&path, 0.0);
+        let movers = [obstacle("box", 10.0, 2.0, 0.0, 0.0, 0.0, 0.4)];
+        assert!(matches!(
+            decide(&env, &w, &movers, &ReplanParams::default(), &WindowRepair::default()),
+            Decision::Stop { .. }
+        ));
+    }
+}
