@@ -32,9 +32,40 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Serve(_args) => {
-            eprintln!("planner-service serve: not written yet");
-            ExitCode::from(2)
+        Command::Serve(args) => {
+            // Logging from RUST_LOG (default: info for nomopp, warn for zenoh).
+            let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn"));
+            tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
+            let config = match args.zenoh.to_config() {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("planner-service serve: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let settings = match args.settings() {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("planner-service serve: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let runtime = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+                Ok(r) => r,
+                Err(e) => {
+                    eprintln!("planner-service serve: cannot start the async runtime: {e}");
+                    return ExitCode::from(1);
+                }
+            };
+            let shutdown = planner_service::service::shutdown::signal();
+            match runtime.block_on(planner_service::service::run(config, settings, shutdown)) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("planner-service serve: {e}");
+                    ExitCode::from(1)
+                }
+            }
         }
     }
 }
