@@ -139,8 +139,10 @@ impl ObstacleHeuristic {
         d.is_finite().then_some(d as f64)
     }
 
-    /// A lower bound on the drivable length from `(x, y)` to the goal; `None` when no path
-    /// can exist from there.
+    /// A lower bound on the drivable length from `(x, y)` to the goal: the raw distance
+    /// divided by the worst octile/Euclid ratio and reduced by a coarse cell
+    /// diagonal (the goal and the point may each sit anywhere in their coarse cells); `None`
+    /// when no path can exist from there.
     pub fn lower_bound(&self, x: f64, y: f64) -> Option<f64> {
         let d = self.raw_distance(x, y)?;
         Some((d / OCTILE_OVER_EUCLID - std::f64::consts::SQRT_2 * self.cell_m).max(0.0))

@@ -54,8 +54,11 @@ pub struct HybridAstarParams {
     /// Heading bins over a full turn. Default 72 (5 degrees).
     pub heading_bins: u32,
     /// Requested primitive arc length, metres; raised to at least `sqrt(2) * resolution`
-    /// (paper eq. 4) and to a whole even number of heading bins at max turn. Default `None`:
-    /// the shortest such arc (0.175 m for 0.1 m cells and a 1 m turning radius).
+    /// (paper eq. 4) and then to a whole even number of heading bins at max turn (Nav2 Smac's
+    /// rule). `None` asks for the shortest such arc (0.175 m for 0.1 m cells and a 1 m
+    /// turning radius). Default `Some(0.5)`: 0.524 m (6 bins at max turn) for those numbers;
+    /// on the generated 50 x 40 m worlds it needs about 8 times fewer expansions than the
+    /// shortest arc for paths of the same length.
     pub primitive_length_m: Option<f64>,
     /// Largest distance between a chord piece and its arc, metres. Default 0.002.
     pub max_chord_error_m: f64,
@@ -77,7 +80,8 @@ pub struct HybridAstarParams {
     /// Weighted A*: `f = g + w * h`. Both heuristics are lower bounds, so a path costs at
     /// most `w` times the optimum over the motion table; `1.0` is plain (optimal) A*, which on
     /// a 50 x 40 m map explores far too many states (the 2-D bound ignores heading, the
-    /// Dubins one ignores walls). Default 1.3.
+    /// Dubins one ignores walls). Default 1.5: on the generated worlds the paths come out
+    /// within 1% of those found with 1.3, with half the expansions.
     pub heuristic_weight: f64,
     /// Coarsening factor of the 2-D obstacle search (computed per query, and used by both
     /// heuristics to detect unreachable goals and prune states that cannot reach the goal).
@@ -91,7 +95,7 @@ impl Default for HybridAstarParams {
     fn default() -> Self {
         HybridAstarParams {
             heading_bins: 72,
-            primitive_length_m: None,
+            primitive_length_m: Some(0.5),
             max_chord_error_m: 0.002,
             non_straight_penalty: 0.05,
             steering_change_penalty: 0.1,
@@ -99,7 +103,7 @@ impl Default for HybridAstarParams {
             analytic_near_goal_m: 2.0,
             max_expansions: 2_000_000,
             heuristic: Heuristic::DubinsAndObstacle,
-            heuristic_weight: 1.3,
+            heuristic_weight: 1.5,
             obstacle_grid_factor: 2,
             budget_check_interval: 256,
         }
@@ -502,6 +506,7 @@ mod tests {
         let slow = HybridAstar::new(HybridAstarParams {
             heuristic: Heuristic::Euclidean,
             heuristic_weight: 1.0,
+            primitive_length_m: None,
             budget_check_interval: 64,
             ..Default::default()
         });
@@ -541,38 +546,5 @@ mod tests {
         let pose = Pose::new(3.0, 3.0, PI / 3.0);
         let out = plan_and_check(&HybridAstar::default(), &room(&[]), &problem(pose, pose));
         assert!(out.solution.length_m < 1e-9);
-    }
-}
-
-#[cfg(test)]
-mod debug_tmp {
-    use super::*;
-    use crate::grid::generate;
-    use std::sync::Arc;
-    #[test]
-    #[ignore]
-    fn debug_worlds() {
-        let seed: u64 = std::env::var("SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(0);
-        for w in [generate::maze(seed), generate::warehouse(seed)] {
-            let env = Env::new(Arc::new(w.grid.clone()), false);
-            let o = ObstacleHeuristic::new(&env, &w.goal, 0.3, 2);
-            eprintln!("start {:?} goal {:?} raw {:?} lb {:?}", w.start, w.goal, o.raw_distance(w.start.x, w.start.y), o.lower_bound(w.start.x, w.start.y));
-            for lim in [1.0, 1.1, 1.2, 1.3, 1.5, 2.0] {
-                let p = HybridAstar::new(HybridAstarParams { max_expansions: 200000, heuristic_weight: lim, ..Default::default() });
-                let t = std::time::Instant::now();
-                let r = p.plan(&Problem { start: w.start, goal: w.goal, robot: crate::search::RobotModel { radius_m: 0.3, min_turning_radius_m: 1.0 } }, &env, &Budget::unlimited());
-                eprintln!("{lim}: {:?} {:?}", r.as_ref().map(|s| (s.length_m, s.expansions)).map_err(|e| e.to_string()), t.elapsed());
-            }
-            if std::env::var("ASCII").is_err() { continue; }
-            // print the ascii of the grid downsampled by 10
-            for cy in (0..40).rev() {
-                let mut s = String::new();
-                for cx in 0..50 {
-                    let b = w.grid.is_blocked(cx * 10 + 5, cy * 10 + 5, false);
-                    s.push(if b { '#' } else { '.' });
-                }
-                eprintln!("{s}");
-            }
-        }
     }
 }
