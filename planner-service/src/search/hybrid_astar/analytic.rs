@@ -1,11 +1,11 @@
 //! Analytic expansion: the shortest obstacle-free Dubins curve from a search node to the goal
-//! pose (dubins_paths crate), cut into chord pieces and accepted only if every piece passes
+//! pose (dubins_paths crate, through [`dubins_path`]), cut into chord pieces and accepted only if every piece passes
 //! [`Env::segment_free`]. On success the search ends with this curve as the path's tail,
 //! which ends exactly at the goal pose.
 use super::motion::pieces_for;
 use crate::collision::Env;
 use crate::geom::{distance, drive_arc, Pose};
-use dubins_paths::f64::{DubinsPath, PosRot};
+use super::heuristic::dubins_path;
 use dubins_paths::SegmentType;
 
 /// How a Dubins shot is cut and checked.
@@ -28,9 +28,7 @@ pub fn dubins_shot(env: &Env, from: &Pose, goal: &Pose, spec: &ShotSpec) -> Opti
         return Some(vec![*goal]);
     }
     let rho = spec.turning_radius_m;
-    let q0 = PosRot::from_floats(from.x, from.y, from.theta);
-    let q1 = PosRot::from_floats(goal.x, goal.y, goal.theta);
-    let path = DubinsPath::shortest_from(q0, q1, rho).ok()?;
+    let path = dubins_path(from, goal, rho)?;
     let types = path.path_type.to_segment_types();
     let mut out = Vec::new();
     let mut seg_start = *from;
@@ -64,7 +62,8 @@ pub fn dubins_shot(env: &Env, from: &Pose, goal: &Pose, spec: &ShotSpec) -> Opti
     // check the last piece as it will be returned.
     let before = if out.len() >= 2 { out[out.len() - 2] } else { *from };
     match out.last_mut() {
-        Some(last) if distance(last, goal) < 1e-6 => *last = *goal,
+        // Within 1e-5 m: the loop removal of `dubins_path` may move the end by 1e-6 * rho.
+        Some(last) if distance(last, goal) < 1e-5 => *last = *goal,
         Some(_) => return None,
         None => {
             if distance(from, goal) > 1e-6 {

@@ -4,7 +4,8 @@
 //! can reach the goal at all.
 use crate::collision::Env;
 use crate::geom::Pose;
-use dubins_paths::f64::{DubinsPath, PosRot};
+use dubins_paths::f64::{DubinsPath, Intermediate, PosRot};
+use dubins_paths::{PathType, SegmentType};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
@@ -23,14 +24,40 @@ pub enum Heuristic {
 /// 22.5 degrees: `cos(pi/8) + (sqrt(2) - 1) * sin(pi/8)`.
 const OCTILE_OVER_EUCLID: f64 = 1.082_392_200_292_394;
 
+/// The shortest Dubins path of turning radius `rho` from `from` to `to` (dubins_paths
+/// crate), with its rounding artefact removed: the crate wraps each turn angle into
+/// [0, 2*pi), so a turn that should be zero but comes out slightly negative (rounding,
+/// amplified by a square root: we have seen -5e-8 rad) becomes a full circle, and the
+/// crate's "shortest" can then be a loop 2*pi*rho longer than needed. A full circle ends
+/// where it starts, so each of the six words is cleaned first (a turn within 1e-6 rad of
+/// `2*pi` loses the circle; the end pose moves by at most `1e-6 * rho`) and the shortest
+/// cleaned word is returned. `None` if no word exists.
+pub fn dubins_path(from: &Pose, to: &Pose, rho: f64) -> Option<DubinsPath> {
+    let q0 = PosRot::from_floats(from.x, from.y, from.theta);
+    let q1 = PosRot::from_floats(to.x, to.y, to.theta);
+    let words = Intermediate::new(q0, q1, rho);
+    let mut best: Option<(f64, DubinsPath)> = None;
+    for path_type in PathType::ALL {
+        let Ok(mut param) = words.word(path_type) else { continue };
+        for (p, ty) in param.iter_mut().zip(path_type.to_segment_types()) {
+            if ty != SegmentType::S && *p > std::f64::consts::TAU - 1e-6 {
+                *p = (*p - std::f64::consts::TAU).max(0.0);
+            }
+        }
+        let sum: f64 = param.iter().sum();
+        if best.as_ref().is_none_or(|(b, _)| sum < *b) {
+            best = Some((sum, DubinsPath { qi: q0, rho, param, path_type }));
+        }
+    }
+    best.map(|(_, p)| p)
+}
+
 /// Length of the shortest forward path of turning radius `rho` from `from` to `to`,
 /// ignoring obstacles; the Euclidean distance if the Dubins solver finds none.
 pub fn dubins_distance(from: &Pose, to: &Pose, rho: f64) -> f64 {
-    let q0 = PosRot::from_floats(from.x, from.y, from.theta);
-    let q1 = PosRot::from_floats(to.x, to.y, to.theta);
-    match DubinsPath::shortest_from(q0, q1, rho) {
-        Ok(p) => p.length(),
-        Err(_) => crate::geom::distance(from, to),
+    match dubins_path(from, to, rho) {
+        Some(p) => p.length(),
+        None => crate::geom::distance(from, to),
     }
 }
 
@@ -215,6 +242,19 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_single_exact_arc_is_not_turned_into_a_loop() {
+        // The end of one right arc of radius 1: the crate's RSR has a zero straight and a
+        // zero last turn, which rounding can wrap to a full circle.
+        let a = Pose::new(46.51981060431213, 37.07462261610528, 1.0762610977231688);
+        let b = crate::geom::drive_arc(&a, -1.0, 1.0762610977231688);
+        let d = dubins_distance(&a, &b, 1.0);
+        assert!((d - 1.0762610977231688).abs() < 1e-6, "{d}");
+        // The same from the maze's goal: here the crate's own pick is an RLR with a loop.
+        let d = dubins_distance(&a, &Pose::new(47.4, 37.6, 0.0), 1.0);
+        assert!(d < 1.1, "{d}");
     }
 
     #[test]

@@ -73,7 +73,8 @@ pub struct HybridAstarParams {
     /// Below `analytic_interval * this` metres of estimated cost to go the shot is tried more
     /// often, every `max(1, h / this)` expansions (Nav2's idea). Default 2.0 m.
     pub analytic_near_goal_m: f64,
-    /// Expansions after which the search gives up with `NoPath`. Default 2,000,000.
+    /// Expansions after which the search gives up with `NoPath` (bounds memory: about 100
+    /// bytes per node). Default 1,000,000.
     pub max_expansions: u64,
     /// Heuristic. Default [`Heuristic::DubinsAndObstacle`].
     pub heuristic: Heuristic,
@@ -101,7 +102,7 @@ impl Default for HybridAstarParams {
             steering_change_penalty: 0.1,
             analytic_interval: 8,
             analytic_near_goal_m: 2.0,
-            max_expansions: 2_000_000,
+            max_expansions: 1_000_000,
             heuristic: Heuristic::DubinsAndObstacle,
             heuristic_weight: 1.5,
             obstacle_grid_factor: 2,
@@ -177,6 +178,9 @@ impl HybridAstar {
         // 1. Validate the query and build the per-query tables.
         check_endpoints(problem, env)?;
         self.validate()?;
+        if !(problem.start.theta.is_finite() && problem.goal.theta.is_finite()) {
+            return Err(PlanError::Invalid("start and goal headings must be finite".into()));
+        }
         let p = &self.params;
         let grid = env.grid();
         let res = grid.resolution();
