@@ -31,26 +31,26 @@
 //! travel ([`geom::headings_along_travel`]; the goal's own heading is not kept).
 //!
 //! # Data structures
-//! Flat arrays indexed by cell (`g: Vec<f64>`, `parent: Vec<u32>`, a generation-stamped
-//! tag holding the per-cell flags), a binary heap ordered by `f` with ties broken toward the
-//! larger `g`, stale entries skipped on pop; no hash maps. The arrays are kept per thread
-//! and reused across queries for maps of up to [`SCRATCH_KEEP_CELLS`] cells (the generation
-//! stamp makes reuse O(1)); bigger maps get fresh, zero-allocated arrays that are freed when
-//! the query ends. The budget is polled every [`POLL_INTERVAL`] expansions.
+//! One flat array of 16-byte records (`g: f64`, `parent: u32`, a generation-stamped tag
+//! holding the per-cell flags) over the grid padded by a one-cell blocked frame, so that
+//! neighbours need no bounds checks; a monotone radix heap on `f` (in fixed point, so that
+//! equal `f` values tie exactly) with ties broken toward the larger `g`; stale entries
+//! skipped on pop; no hash maps. The array is kept per thread and reused across queries
+//! for maps of up to [`SCRATCH_KEEP_CELLS`] cells (the generation stamp makes reuse O(1));
+//! bigger maps get a fresh array that is freed when the query ends. The budget is polled
+//! every [`POLL_INTERVAL`] expansions.
 use super::{check_endpoints, Budget, Planner, Problem, Solution};
 use crate::collision::Env;
 use crate::error::PlanError;
 use crate::geom::{self, Pose};
 use std::cell::RefCell;
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 use std::f64::consts::{FRAC_1_SQRT_2, SQRT_2};
 
 /// Expansions between two polls of the [`Budget`] (a power of two).
 pub const POLL_INTERVAL: u64 = 1024;
 
-/// Largest map (cells) whose search arrays a thread keeps for the next query: 2^21 cells,
-/// about 34 MB.
+/// Largest padded map (cells) whose search array a thread keeps for the next query:
+/// 2^21 cells, 32 MiB.
 pub const SCRATCH_KEEP_CELLS: usize = 1 << 21;
 
 /// Grid A* parameters (none yet: the costs, connectivity and heuristic are fixed).
@@ -76,76 +76,153 @@ const CLOSED: u32 = 4;
 const TARGET: u32 = 8;
 const DEEP: u32 = 16;
 const FLAG_BITS: u32 = 5;
+const FLAG_MASK: u32 = (1 << FLAG_BITS) - 1;
 const MAX_GEN: u32 = (u32::MAX >> FLAG_BITS) - 1;
 
-/// A heap entry: least `f` first, then largest `g`.
-#[derive(Debug, Clone, Copy)]
-struct Entry {
-    f: f64,
+/// Scale of the queue's fixed-point `f` keys: 2^32 per cell.
+const KEY_SCALE: f64 = 4294967296.0;
+
+/// The queue key of `f` (cells): fixed point, so that `f` values equal up to float rounding
+/// (`1 + sqrt(2)` and `sqrt(2) + 1` summed in another order) tie exactly and the tie goes to
+/// the larger `g`. Without this, the many equal-`f` cells of an octile grid are popped in
+/// ulp order and A* sweeps whole open areas.
+#[inline(always)]
+fn key(f: f64) -> u64 {
+    (f * KEY_SCALE + 0.5) as u64
+}
+
+/// Search state of one node (a cell of the padded grid, or the virtual goal).
+#[derive(Debug, Clone, Copy, Default)]
+struct Node {
     g: f64,
-    node: u32,
+    parent: u32,
+    /// Generation (high bits) and flags (low [`FLAG_BITS`] bits).
+    tag: u32,
 }
 
-impl PartialEq for Entry {
-    fn eq(&self, other: &Self) -> bool {
-        self.cmp(other) == Ordering::Equal
-    }
+/// A monotone priority queue (radix heap) on the fixed-point `f` keys. With a consistent
+/// heuristic the popped keys never decrease, which is all a radix heap needs; a key pushed
+/// below the last popped one (float rounding) is raised to it. Entries whose key equals the
+/// last popped key wait in `ties`, a stack: the tie-break toward larger `g`. When a batch of
+/// equal keys moves in from a radix bucket its largest `g` goes on top; the only pushes onto
+/// the stack during an expansion are children of the node just popped, whose `g` is larger
+/// than the popped one's, cardinal (`g + 1`) before diagonal (`g + sqrt(2)`), so they pop
+/// first and deepest first. (Below the top of a batch the order is the batch's, not sorted:
+/// a full sort cost 14% of the search time and saved under 1% of the expansions on the
+/// Moving AI set.)
+/// Stale entries (a node already expanded) are skipped by the caller through its `CLOSED`
+/// flag.
+#[derive(Debug, Default)]
+struct Queue {
+    last: u64,
+    buckets: Vec<Vec<(u64, u32)>>,
+    /// `(g bits, node)`, increasing `g` (bits of a non-negative f64 order like the f64).
+    ties: Vec<(u64, u32)>,
 }
-impl Eq for Entry {}
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
+
+impl Queue {
+    fn clear(&mut self) {
+        self.last = 0;
+        if self.buckets.len() != 65 {
+            self.buckets = (0..65).map(|_| Vec::new()).collect();
+        }
+        self.buckets.iter_mut().for_each(Vec::clear);
+        self.ties.clear();
     }
-}
-impl Ord for Entry {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other.f.total_cmp(&self.f).then(self.g.total_cmp(&other.g))
+
+    #[inline(always)]
+    fn bucket(&self, key: u64) -> usize {
+        (64 - (key ^ self.last).leading_zeros()) as usize
+    }
+
+    /// Pushes `node` with key `key` and cost-so-far `g` (`g >= 0`).
+    #[inline(always)]
+    fn push(&mut self, key: u64, g: f64, node: u32) {
+        let key = key.max(self.last);
+        if key == self.last {
+            self.ties.push((g.to_bits(), node));
+        } else {
+            let b = self.bucket(key);
+            self.buckets[b].push((key, node));
+        }
+    }
+
+    /// Pops a node of least key (largest `g` among equals); `g_of` gives a node's current
+    /// `g` for entries moved into the tie heap.
+    #[inline]
+    fn pop(&mut self, g_of: impl Fn(u32) -> f64) -> Option<u32> {
+        if let Some((_, n)) = self.ties.pop() {
+            return Some(n);
+        }
+        let b = (1..65).find(|&b| !self.buckets[b].is_empty())?;
+        let mut items = std::mem::take(&mut self.buckets[b]);
+        self.last = items.iter().map(|e| e.0).min().unwrap_or(self.last);
+        for &(k, n) in &items {
+            if k == self.last {
+                self.ties.push((g_of(n).to_bits(), n));
+            } else {
+                let nb = self.bucket(k);
+                self.buckets[nb].push((k, n));
+            }
+        }
+        // The batch pops its largest `g` first; that node's children go on top of it.
+        if let Some(top) = (0..self.ties.len()).max_by_key(|&i| self.ties[i].0) {
+            let last = self.ties.len() - 1;
+            self.ties.swap(top, last);
+        }
+        // Give the emptied vector back to its bucket to keep its capacity (every entry
+        // moved to a lower bucket).
+        items.clear();
+        self.buckets[b] = items;
+        self.ties.pop().map(|(_, n)| n)
     }
 }
 
-/// Per-cell search state, one slot more than the map has cells (the virtual goal).
+/// Per-node search state over the grid padded by a one-cell blocked frame (so neighbours
+/// need no bounds checks), plus one slot for the virtual goal.
 #[derive(Debug, Default)]
 struct Scratch {
     gen: u32,
-    tag: Vec<u32>,
-    g: Vec<f64>,
-    parent: Vec<u32>,
-    heap: BinaryHeap<Entry>,
+    nodes: Vec<Node>,
+    queue: Queue,
 }
 
 impl Scratch {
-    /// Readies the arrays for `n` nodes and a new generation.
-    fn prepare(&mut self, n: usize) {
-        if self.tag.len() != n {
-            self.tag = vec![0; n];
-            self.g = vec![0.0; n];
-            self.parent = vec![0; n];
+    /// Readies the arrays for a padded grid of `pw x ph` and a new generation, with the
+    /// frame marked blocked.
+    fn prepare(&mut self, pw: usize, ph: usize) {
+        let n = pw * ph + 1;
+        if self.nodes.len() != n {
+            self.nodes = vec![Node::default(); n];
             self.gen = 0;
         }
         if self.gen >= MAX_GEN {
-            self.tag.iter_mut().for_each(|t| *t = 0);
+            self.nodes.iter_mut().for_each(|v| v.tag = 0);
             self.gen = 0;
         }
         self.gen += 1;
-        self.heap.clear();
+        self.queue.clear();
+        let frame = Node { g: f64::INFINITY, parent: NONE, tag: (self.gen << FLAG_BITS) | KNOWN };
+        for x in 0..pw {
+            self.nodes[x] = frame;
+            self.nodes[(ph - 1) * pw + x] = frame;
+        }
+        for y in 0..ph {
+            self.nodes[y * pw] = frame;
+            self.nodes[y * pw + pw - 1] = frame;
+        }
     }
 
     /// Resets a slot the first time this generation touches it; returns its flags.
     #[inline(always)]
     fn touch(&mut self, i: usize) -> u32 {
-        let t = self.tag[i];
-        if t >> FLAG_BITS == self.gen {
-            return t & ((1 << FLAG_BITS) - 1);
+        let gen = self.gen;
+        let n = &mut self.nodes[i];
+        if n.tag >> FLAG_BITS == gen {
+            return n.tag & FLAG_MASK;
         }
-        self.tag[i] = self.gen << FLAG_BITS;
-        self.g[i] = f64::INFINITY;
-        self.parent[i] = NONE;
+        *n = Node { g: f64::INFINITY, parent: NONE, tag: gen << FLAG_BITS };
         0
-    }
-
-    #[inline(always)]
-    fn set_flags(&mut self, i: usize, f: u32) {
-        self.tag[i] |= f;
     }
 }
 
@@ -155,12 +232,12 @@ thread_local! {
 
 /// Runs `f` on this thread's kept scratch, or on a fresh one for big maps (or if the kept
 /// one is in use further up the stack).
-fn with_scratch<R>(n: usize, f: impl FnOnce(&mut Scratch) -> R) -> R {
-    if n <= SCRATCH_KEEP_CELLS {
+fn with_scratch<R>(pw: usize, ph: usize, f: impl FnOnce(&mut Scratch) -> R) -> R {
+    if pw * ph <= SCRATCH_KEEP_CELLS {
         let mut f = Some(f);
         let kept = SCRATCH.with(|s| {
             s.try_borrow_mut().ok().map(|mut s| {
-                s.prepare(n);
+                s.prepare(pw, ph);
                 (f.take().expect("first use"))(&mut s)
             })
         });
@@ -168,11 +245,11 @@ fn with_scratch<R>(n: usize, f: impl FnOnce(&mut Scratch) -> R) -> R {
             return r;
         }
         let mut s = Scratch::default();
-        s.prepare(n);
+        s.prepare(pw, ph);
         return (f.take().expect("not used yet"))(&mut s);
     }
     let mut s = Scratch::default();
-    s.prepare(n);
+    s.prepare(pw, ph);
     f(&mut s)
 }
 
@@ -181,6 +258,8 @@ struct Query<'a> {
     env: &'a Env,
     w: usize,
     h: usize,
+    /// Padded width, `w + 2`.
+    pw: usize,
     res: f64,
     r: f64,
     /// Field value at or above which a cell is proven passable.
@@ -195,6 +274,18 @@ struct Query<'a> {
 }
 
 impl Query<'_> {
+    /// Padded index of cell `(x, y)`.
+    #[inline(always)]
+    fn pidx(&self, x: usize, y: usize) -> usize {
+        (y + 1) * self.pw + x + 1
+    }
+
+    /// Cell of a padded index.
+    #[inline(always)]
+    fn cell(&self, p: usize) -> (usize, usize) {
+        (p % self.pw - 1, p / self.pw - 1)
+    }
+
     #[inline(always)]
     fn heuristic(&self, x: usize, y: usize) -> f64 {
         let dx = x.abs_diff(self.goal_cell.0) as f64;
@@ -208,10 +299,11 @@ impl Query<'_> {
         }
     }
 
-    /// Decides whether a cell is passable (and deep), recording it in the cell's flags.
+    /// Whether cell `(x, y)` at padded index `p` is passable, deciding it (and whether it is
+    /// deep) the first time. Frame cells are known blocked, so `(x, y)` may wrap there.
     #[inline(always)]
-    fn passable(&self, s: &mut Scratch, i: usize, x: usize, y: usize) -> bool {
-        let fl = s.touch(i);
+    fn passable(&self, s: &mut Scratch, p: usize, x: usize, y: usize) -> bool {
+        let fl = s.touch(p);
         if fl & KNOWN != 0 {
             return fl & PASS != 0;
         }
@@ -237,18 +329,18 @@ impl Query<'_> {
                 }
             }
         }
-        s.set_flags(i, flags);
+        s.nodes[p].tag |= flags;
         flags & PASS != 0
     }
 
-    /// Whether the diagonal move from `a` to `b` (both passable) sweeps a free capsule.
+    /// Whether the diagonal move from cell `a` to cell `b` (both passable, padded indices
+    /// `pa`, `pb`) sweeps a free capsule.
     #[inline]
-    fn diagonal_free(&self, s: &Scratch, a: (usize, usize), b: (usize, usize)) -> bool {
+    fn diagonal_free(&self, s: &Scratch, pa: usize, pb: usize, a: (usize, usize), b: (usize, usize)) -> bool {
         if self.r == 0.0 {
             return true;
         }
-        let (ia, ib) = (a.1 * self.w + a.0, b.1 * self.w + b.0);
-        if s.tag[ia] & DEEP != 0 && s.tag[ib] & DEEP != 0 {
+        if s.nodes[pa].tag & DEEP != 0 && s.nodes[pb].tag & DEEP != 0 {
             return true;
         }
         let g = self.env.grid();
@@ -258,89 +350,95 @@ impl Query<'_> {
     }
 }
 
-/// The search proper: multi-source A* from `seeds` (cell index, g in cells) to the virtual
-/// goal node `w*h`, reached from each target cell at its leg cost (cells). Returns the cell
-/// indices from a seed to a target and the total cost in cells.
+/// The search proper: multi-source A* from `seeds` (padded index, g in cells) to the
+/// virtual goal node, reached from each target cell at its leg cost (cells). Returns the
+/// cells from a seed to a target, the total cost in cells and the expansions.
 fn search(
     q: &Query<'_>,
     s: &mut Scratch,
     seeds: &[(usize, f64)],
     targets: &[(usize, f64)],
     budget: &Budget,
-) -> Result<(Vec<usize>, f64, u64), PlanError> {
-    let (w, h) = (q.w, q.h);
-    let goal = w * h;
+) -> Result<(Vec<(usize, usize)>, f64, u64), PlanError> {
+    let pw = q.pw;
+    let goal = s.nodes.len() - 1;
     s.touch(goal);
     for &(t, _) in targets {
         s.touch(t);
-        s.set_flags(t, TARGET);
+        s.nodes[t].tag |= TARGET;
     }
-    for &(i, g0) in seeds {
-        s.touch(i);
-        if g0 < s.g[i] {
-            s.g[i] = g0;
-            s.parent[i] = NONE;
-            s.heap.push(Entry { f: g0 + q.heuristic(i % w, i / w), g: g0, node: i as u32 });
+    for &(p, g0) in seeds {
+        s.touch(p);
+        if g0 < s.nodes[p].g {
+            s.nodes[p].g = g0;
+            s.nodes[p].parent = NONE;
+            let (x, y) = q.cell(p);
+            s.queue.push(key(g0 + q.heuristic(x, y)), g0, p as u32);
         }
     }
     let mut expansions: u64 = 0;
-    while let Some(Entry { g, node, .. }) = s.heap.pop() {
-        let i = node as usize;
-        if i == goal {
+    loop {
+        let nodes = &s.nodes;
+        let Some(node) = s.queue.pop(|n| nodes[n as usize].g) else { break };
+        let p = node as usize;
+        if p == goal {
             let mut cells = Vec::new();
-            let mut c = s.parent[goal];
+            let mut c = s.nodes[goal].parent;
             while c != NONE {
-                cells.push(c as usize);
-                c = s.parent[c as usize];
+                cells.push(q.cell(c as usize));
+                c = s.nodes[c as usize].parent;
             }
             cells.reverse();
-            return Ok((cells, g, expansions));
+            return Ok((cells, s.nodes[goal].g, expansions));
         }
-        let fl = s.tag[i];
-        if fl & CLOSED != 0 || g > s.g[i] {
+        let fl = s.nodes[p].tag;
+        if fl & CLOSED != 0 {
             continue;
         }
-        s.tag[i] |= CLOSED;
+        s.nodes[p].tag |= CLOSED;
+        let g = s.nodes[p].g;
         expansions += 1;
         if expansions & (POLL_INTERVAL - 1) == 0 && budget.exhausted() {
             return Err(budget.timeout(expansions));
         }
         if fl & TARGET != 0 {
-            let leg = targets.iter().find(|t| t.0 == i).map_or(0.0, |t| t.1);
+            let leg = targets.iter().find(|t| t.0 == p).map_or(0.0, |t| t.1);
             let ng = g + leg;
-            if ng < s.g[goal] {
-                s.g[goal] = ng;
-                s.parent[goal] = node;
-                s.heap.push(Entry { f: ng, g: ng, node: goal as u32 });
+            if ng < s.nodes[goal].g {
+                s.nodes[goal].g = ng;
+                s.nodes[goal].parent = node;
+                s.queue.push(key(ng), ng, goal as u32);
             }
         }
-        let (x, y) = (i % w, i / w);
-        // Cardinal neighbours: -x, +x, -y, +y.
-        let mut open = [false; 4];
-        let card = [
-            (x > 0).then(|| (x - 1, y)),
-            (x + 1 < w).then(|| (x + 1, y)),
-            (y > 0).then(|| (x, y - 1)),
-            (y + 1 < h).then(|| (x, y + 1)),
-        ];
-        for (k, c) in card.iter().enumerate() {
-            if let Some((nx, ny)) = *c {
-                let j = ny * w + nx;
-                if q.passable(s, j, nx, ny) {
-                    open[k] = true;
-                    relax(q, s, j, nx, ny, g + 1.0, node);
-                }
-            }
+        let (x, y) = q.cell(p);
+        // Cardinal neighbours -x, +x, -y, +y; frame cells are known blocked.
+        let (xm, xp, ym, yp) = (x.wrapping_sub(1), x + 1, y.wrapping_sub(1), y + 1);
+        let left = q.passable(s, p - 1, xm, y);
+        let right = q.passable(s, p + 1, xp, y);
+        let down = q.passable(s, p - pw, x, ym);
+        let up = q.passable(s, p + pw, x, yp);
+        if left {
+            relax(q, s, p - 1, xm, y, g + 1.0, node);
+        }
+        if right {
+            relax(q, s, p + 1, xp, y, g + 1.0, node);
+        }
+        if down {
+            relax(q, s, p - pw, x, ym, g + 1.0, node);
+        }
+        if up {
+            relax(q, s, p + pw, x, yp, g + 1.0, node);
         }
         // Diagonals need both cardinal cells they pass between.
-        for (a, b) in [(0usize, 2usize), (0, 3), (1, 2), (1, 3)] {
-            if !(open[a] && open[b]) {
-                continue;
-            }
-            let (Some((nx, _)), Some((_, ny))) = (card[a], card[b]) else { continue };
-            let j = ny * w + nx;
-            if q.passable(s, j, nx, ny) && q.diagonal_free(s, (x, y), (nx, ny)) {
-                relax(q, s, j, nx, ny, g + SQRT_2, node);
+        let g_diag = g + SQRT_2;
+        for (ok, j, nx, ny) in [
+            (left && down, p - 1 - pw, xm, ym),
+            (right && down, p + 1 - pw, xp, ym),
+            (left && up, p - 1 + pw, xm, yp),
+            (right && up, p + 1 + pw, xp, yp),
+        ] {
+            if ok && q.passable(s, j, nx, ny) && q.diagonal_free(s, p, j, (x, y), (nx, ny)) {
+                relax(q, s, j, nx, ny, g_diag, node);
             }
         }
     }
@@ -349,10 +447,11 @@ fn search(
 
 #[inline(always)]
 fn relax(q: &Query<'_>, s: &mut Scratch, j: usize, x: usize, y: usize, ng: f64, from: u32) {
-    if ng < s.g[j] && s.tag[j] & CLOSED == 0 {
-        s.g[j] = ng;
-        s.parent[j] = from;
-        s.heap.push(Entry { f: ng + q.heuristic(x, y), g: ng, node: j as u32 });
+    let n = &mut s.nodes[j];
+    if ng < n.g && n.tag & CLOSED == 0 {
+        n.g = ng;
+        n.parent = from;
+        s.queue.push(key(ng + q.heuristic(x, y)), ng, j as u32);
     }
 }
 
@@ -364,6 +463,7 @@ impl GridAstar {
             env,
             w: g.width(),
             h: g.height(),
+            pw: g.width() + 2,
             res,
             r,
             pass_sure: r + FRAC_1_SQRT_2 * res,
@@ -400,29 +500,27 @@ impl GridAstar {
             return Err(PlanError::Invalid(format!("robot radius {radius_m} must be finite and not negative")));
         }
         let q = Self::query(env, radius_m, goal, 0.0);
-        with_scratch(w * h + 1, |s| {
-            for (c, blocked) in [
-                (start, PlanError::StartBlocked { x: start.0 as f64, y: start.1 as f64 }),
-                (goal, PlanError::GoalBlocked { x: goal.0 as f64, y: goal.1 as f64 }),
-            ] {
-                if !q.passable(s, c.1 * w + c.0, c.0, c.1) {
-                    return Err(blocked);
-                }
+        with_scratch(w + 2, h + 2, |s| {
+            let (ps, pg) = (q.pidx(start.0, start.1), q.pidx(goal.0, goal.1));
+            if !q.passable(s, ps, start.0, start.1) {
+                return Err(PlanError::StartBlocked { x: start.0 as f64, y: start.1 as f64 });
             }
-            let (cells, cost, expansions) =
-                search(&q, s, &[(start.1 * w + start.0, 0.0)], &[(goal.1 * w + goal.0, 0.0)], budget)?;
-            Ok(CellPath { cells: cells.into_iter().map(|i| (i % w, i / w)).collect(), cost_cells: cost, expansions })
+            if !q.passable(s, pg, goal.0, goal.1) {
+                return Err(PlanError::GoalBlocked { x: goal.0 as f64, y: goal.1 as f64 });
+            }
+            let (cells, cost_cells, expansions) = search(&q, s, &[(ps, 0.0)], &[(pg, 0.0)], budget)?;
+            Ok(CellPath { cells, cost_cells, expansions })
         })
     }
 }
 
 /// Cells whose centre can be joined to `p` by a free segment: `p`'s own cell if it can,
-/// else its passable neighbours that can. Each with the segment's length in cells.
+/// else its passable neighbours that can. Each as (padded index, segment length in cells).
 fn end_cells(q: &Query<'_>, s: &mut Scratch, p: Pose) -> Vec<(usize, f64)> {
     let g = q.env.grid();
     let Some((cx, cy)) = g.world_to_cell(p.x, p.y) else { return Vec::new() };
     let reach = |s: &mut Scratch, x: usize, y: usize| -> Option<(usize, f64)> {
-        let i = y * q.w + x;
+        let i = q.pidx(x, y);
         if !q.passable(s, i, x, y) {
             return None;
         }
@@ -474,7 +572,7 @@ impl Planner for GridAstar {
         }
         let (w, h) = (grid.width(), grid.height());
         let probe = Self::query(env, r, gc, 0.0);
-        with_scratch(w * h + 1, |s| {
+        with_scratch(w + 2, h + 2, |s| {
             let seeds = end_cells(&probe, s, start);
             if seeds.is_empty() {
                 return Err(PlanError::NoPath("no cell centre next to the start is reachable by a free segment".into()));
@@ -483,13 +581,13 @@ impl Planner for GridAstar {
             if targets.is_empty() {
                 return Err(PlanError::NoPath("no cell centre next to the goal is reachable by a free segment".into()));
             }
-            let slack = if targets.len() == 1 && targets[0].0 == gc.1 * w + gc.0 { 0.0 } else { SQRT_2 };
+            let slack = if targets.len() == 1 && targets[0].0 == probe.pidx(gc.0, gc.1) { 0.0 } else { SQRT_2 };
             let q = Self::query(env, r, gc, slack);
             let (cells, _cost, expansions) = search(&q, s, &seeds, &targets, budget)?;
             let mut path = Vec::with_capacity(cells.len() + 2);
             path.push(start);
-            for i in cells {
-                let (x, y) = grid.cell_to_world(i % w, i / w);
+            for (cx, cy) in cells {
+                let (x, y) = grid.cell_to_world(cx, cy);
                 path.push(Pose::new(x, y, 0.0));
             }
             path.push(goal);
