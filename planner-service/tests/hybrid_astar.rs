@@ -12,6 +12,7 @@ use planner_service::search::hybrid_astar::{HybridAstar, HybridAstarParams, Obst
 use planner_service::search::{planner_for, Budget, Planner, Problem, RobotModel};
 use planner_service::PlanError;
 use proptest::prelude::*;
+use std::f64::consts::PI;
 use std::sync::Arc;
 
 const ROBOT: RobotModel = RobotModel { radius_m: 0.3, min_turning_radius_m: 1.0 };
@@ -84,8 +85,8 @@ proptest! {
     #[test]
     fn random_rooms_give_valid_paths_or_typed_failures(
         blocks in proptest::collection::vec((0usize..80, 0usize..60, 1usize..25, 1usize..25), 0..5),
-        sx in 0.4f64..7.6, sy in 0.4f64..5.6, st in -3.14f64..3.14,
-        gx in 0.4f64..7.6, gy in 0.4f64..5.6, gt in -3.14f64..3.14,
+        sx in 0.4f64..7.6, sy in 0.4f64..5.6, st in -PI..PI,
+        gx in 0.4f64..7.6, gy in 0.4f64..5.6, gt in -PI..PI,
     ) {
         let grid = room(&blocks);
         let env = Env::new(Arc::new(grid.clone()), false);

@@ -6,8 +6,6 @@ use crate::collision::Env;
 use crate::geom::Pose;
 use dubins_paths::f64::{DubinsPath, Intermediate, PosRot};
 use dubins_paths::{PathType, SegmentType};
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
 /// Which estimate of the cost to the goal guides the search.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -62,7 +60,8 @@ pub fn dubins_distance(from: &Pose, to: &Pose, rho: f64) -> f64 {
 }
 
 /// Distance from the goal through cells the robot's disc can occupy, on a grid coarsened by
-/// `factor`, computed once per query by Dijkstra from the goal (8-connected).
+/// `factor`, computed once per query by Dijkstra from the goal (8-connected, integer costs,
+/// bucket queue).
 ///
 /// A fine cell counts as passable when its distance-field value is at least
 /// `radius - (1/sqrt(2) - 1/2) * resolution`: that is the smallest value a cell can have and
@@ -79,10 +78,63 @@ pub struct ObstacleHeuristic {
     height: usize,
     cell_m: f64,
     origin: (f64, f64),
-    /// Octile distance from the goal's coarse cell, metres; infinite where unreachable.
+    /// Octile distance (5/7 costs) from the goal's coarse cell, metres; infinite where
+    /// unreachable.
     dist_m: Vec<f32>,
     /// Cells settled by the Dijkstra (for reporting).
     settled: usize,
+}
+
+/// Integer step costs of the 2-D search: 5 per cell straight, 7 diagonally (7/5 = 1.4 is
+/// just below sqrt(2), so distances stay below the exact octile ones). Small integers let a
+/// bucket queue (Dial's algorithm) replace the binary heap: O(cells).
+const STRAIGHT: u32 = 5;
+const DIAGONAL: u32 = 7;
+
+/// Dijkstra from `source` over the 8-connected `passable` cells of a `w x h` grid with the
+/// costs above, as Dial's algorithm (a ring of `DIAGONAL + 1` buckets). Returns the
+/// distances (`u32::MAX` where unreachable) and the number of cells settled.
+fn dial(passable: &[bool], w: usize, h: usize, source: usize) -> (Vec<u32>, usize) {
+    const RING: usize = DIAGONAL as usize + 1;
+    let mut dist = vec![u32::MAX; w * h];
+    let mut buckets: [Vec<u32>; RING] = Default::default();
+    dist[source] = 0;
+    buckets[0].push(source as u32);
+    let mut pending = 1usize;
+    let mut settled = 0usize;
+    let mut d: u32 = 0;
+    let mut current = Vec::new();
+    while pending > 0 {
+        std::mem::swap(&mut current, &mut buckets[d as usize % RING]);
+        pending -= current.len();
+        for &i in &current {
+            let i = i as usize;
+            if dist[i] != d {
+                continue;
+            }
+            settled += 1;
+            let (x, y) = (i % w, i / w);
+            let (x0, x1) = (x.saturating_sub(1), (x + 1).min(w - 1));
+            let (y0, y1) = (y.saturating_sub(1), (y + 1).min(h - 1));
+            for ny in y0..=y1 {
+                for nx in x0..=x1 {
+                    let j = ny * w + nx;
+                    if j == i || !passable[j] {
+                        continue;
+                    }
+                    let nd = d + if nx != x && ny != y { DIAGONAL } else { STRAIGHT };
+                    if nd < dist[j] {
+                        dist[j] = nd;
+                        buckets[nd as usize % RING].push(j as u32);
+                        pending += 1;
+                    }
+                }
+            }
+        }
+        current.clear();
+        d += 1;
+    }
+    (dist, settled)
 }
 
 impl ObstacleHeuristic {
@@ -105,48 +157,17 @@ impl ObstacleHeuristic {
             }
         }
         let cell_m = res * factor as f64;
-        let mut dist_m = vec![f32::INFINITY; w * h];
-        let mut settled = 0usize;
         let origin = env.grid().origin();
         let goal_cell = env
             .grid()
             .world_to_cell(goal.x, goal.y)
             .map(|(cx, cy)| (cx / factor, cy / factor));
-        if let Some((gx, gy)) = goal_cell {
-            let gi = gy * w + gx;
-            if passable[gi] {
-                // Non-negative f32 order like their bit patterns, so the heap holds u32 keys.
-                let mut heap = BinaryHeap::new();
-                dist_m[gi] = 0.0;
-                heap.push(Reverse((0u32, gi as u32)));
-                let straight = cell_m as f32;
-                let diagonal = (cell_m * std::f64::consts::SQRT_2) as f32;
-                while let Some(Reverse((bits, i))) = heap.pop() {
-                    let i = i as usize;
-                    let d = f32::from_bits(bits);
-                    if d > dist_m[i] {
-                        continue;
-                    }
-                    settled += 1;
-                    let (x, y) = ((i % w) as i64, (i / w) as i64);
-                    for (dx, dy) in [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)] {
-                        let (nx, ny) = (x + dx, y + dy);
-                        if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
-                            continue;
-                        }
-                        let j = ny as usize * w + nx as usize;
-                        if !passable[j] {
-                            continue;
-                        }
-                        let nd = d + if dx != 0 && dy != 0 { diagonal } else { straight };
-                        if nd < dist_m[j] {
-                            dist_m[j] = nd;
-                            heap.push(Reverse((nd.to_bits(), j as u32)));
-                        }
-                    }
-                }
-            }
-        }
+        let (dist, settled) = match goal_cell {
+            Some((gx, gy)) if passable[gy * w + gx] => dial(&passable, w, h, gy * w + gx),
+            _ => (vec![u32::MAX; w * h], 0),
+        };
+        let unit = cell_m / STRAIGHT as f64;
+        let dist_m = dist.iter().map(|&d| if d == u32::MAX { f32::INFINITY } else { (d as f64 * unit) as f32 }).collect();
         ObstacleHeuristic { factor, width: w, height: h, cell_m, origin, dist_m, settled }
     }
 
@@ -242,6 +263,18 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn dial_gives_octile_distances_in_free_space() {
+        let g = OccupancyGrid::free(50, 50, 0.1, (0.0, 0.0)).unwrap();
+        let env = Env::new(Arc::new(g), false);
+        let h = ObstacleHeuristic::new(&env, &Pose::new(2.05, 2.05, 0.0), 0.0, 1);
+        // 10 cells east: 1 m; 10 cells diagonal: 10 * 1.4 cells; (12, 5) away: 7 diag + 5 straight.
+        assert!((h.raw_distance(3.05, 2.05).unwrap() - 1.0).abs() < 1e-6);
+        assert!((h.raw_distance(3.05, 3.05).unwrap() - 1.4).abs() < 1e-6);
+        assert!((h.raw_distance(0.85, 1.55).unwrap() - (0.5 * 1.4 + 0.7)).abs() < 1e-6);
+        assert_eq!(h.settled(), 50 * 50);
     }
 
     #[test]

@@ -238,7 +238,7 @@ impl HybridAstar {
             }
             tree.closed.insert(node.key);
             expansions += 1;
-            if expansions % p.budget_check_interval == 0 && budget.exhausted() {
+            if expansions.is_multiple_of(p.budget_check_interval) && budget.exhausted() {
                 tree.open.push(entry);
                 return Err(budget.timeout(expansions));
             }
@@ -252,7 +252,7 @@ impl HybridAstar {
                 if let Some(tail) = dubins_shot(env, &node.pose, &goal, &shot) {
                     return Ok(self.finish(tree, entry.node, tail, expansions, motion, obstacle));
                 }
-                let h = entry.f - entry.g;
+                let h = (entry.f - entry.g) / p.heuristic_weight;
                 let every = (h / p.analytic_near_goal_m).floor();
                 countdown = if every.is_finite() { (every as u32).clamp(1, p.analytic_interval) } else { p.analytic_interval };
             }
