@@ -105,35 +105,30 @@ fn every_scenario_row_has_the_optimal_length_and_a_valid_path() {
 
 #[test]
 fn a_fat_robot_detours_on_a_benchmark_map() {
-    // On room-64-64-8 the doors between rooms are one cell wide: a robot of radius 0.6 cells
-    // fits no door, a robot of radius 0.45 fits them all.
+    // room-64-64-8: rooms joined by one-cell doors. A robot of radius 0.45 cells still fits
+    // a door (clearance 0.5 at its centre) and its path must keep that clearance all along;
+    // a robot of radius 0.6 fits no door, so its room is sealed. (The detour of an
+    // inflated robot past a narrow gap to a wide one is the unit test
+    // `an_inflated_robot_detours_around_a_narrow_gap` in `search::astar`.)
     let dir = benchmark_dir();
     let grid = load_movingai(&dir.join("room-64-64-8.map")).unwrap();
     let env = Env::new(Arc::new(grid), false);
     let planner = GridAstar::default();
-    let free_centre = |r: f64| {
-        (0..64).flat_map(|y| (0..64).map(move |x| (x, y))).find(|&(x, y)| {
-            let (px, py) = env.grid().cell_to_world(x, y);
-            env.disc_free(px, py, r)
-        })
+    let fits = |x: usize, y: usize, r: f64| {
+        let (px, py) = env.grid().cell_to_world(x, y);
+        env.disc_free(px, py, r)
     };
-    let (sx, sy) = free_centre(0.45).unwrap();
-    let start = env.grid().cell_to_world(sx, sy);
-    let far = (0..64)
-        .rev()
-        .flat_map(|y| (0..64).rev().map(move |x| (x, y)))
-        .find(|&(x, y)| {
-            let (px, py) = env.grid().cell_to_world(x, y);
-            env.disc_free(px, py, 0.45)
-        })
-        .unwrap();
-    let goal = env.grid().cell_to_world(far.0, far.1);
+    // The first and last cells (row-major) where a disc of radius 0.6 fits.
+    let cells: Vec<(usize, usize)> = (0..64).flat_map(|y| (0..64).map(move |x| (x, y))).collect();
+    let s = *cells.iter().find(|c| fits(c.0, c.1, 0.6)).unwrap();
+    let t = *cells.iter().rev().find(|c| fits(c.0, c.1, 0.6)).unwrap();
+    let (sx, sy) = env.grid().cell_to_world(s.0, s.1);
+    let (gx, gy) = env.grid().cell_to_world(t.0, t.1);
     let p = |r: f64| Problem {
-        start: Pose::new(start.0, start.1, 0.0),
-        goal: Pose::new(goal.0, goal.1, 0.0),
+        start: Pose::new(sx, sy, 0.0),
+        goal: Pose::new(gx, gy, 0.0),
         robot: RobotModel { radius_m: r, min_turning_radius_m: 1.0 },
     };
-    let thin = planner.plan(&p(0.45), &env, &Budget::unlimited()).unwrap();
     let c = |r: f64| PathContract {
         start: p(r).start,
         goal: p(r).goal,
@@ -144,22 +139,12 @@ fn a_fat_robot_detours_on_a_benchmark_map() {
         max_curvature: None,
         allow_unknown: false,
     };
-    check_path(env.grid(), &thin.path, &c(0.45)).unwrap();
     let zero = planner.plan(&p(0.0), &env, &Budget::unlimited()).unwrap();
-    assert!(thin.length_m >= zero.length_m - 1e-9);
-    match planner.plan(&p(0.6), &env, &Budget::unlimited()) {
-        Ok(fat) => {
-            check_path(env.grid(), &fat.path, &c(0.6)).unwrap();
-            assert!(fat.length_m > thin.length_m);
-        }
-        Err(e) => assert!(
-            matches!(
-                e,
-                planner_service::PlanError::NoPath(_)
-                    | planner_service::PlanError::StartBlocked { .. }
-                    | planner_service::PlanError::GoalBlocked { .. }
-            ),
-            "{e}"
-        ),
-    }
+    let cells_only = planner.search_cells(&env, s, t, 0.0, &Budget::unlimited()).unwrap();
+    assert!((zero.length_m - cells_only.cost_cells).abs() < 1e-9);
+    let mid = planner.plan(&p(0.45), &env, &Budget::unlimited()).unwrap();
+    check_path(env.grid(), &mid.path, &c(0.45)).unwrap();
+    assert!(mid.length_m >= zero.length_m - 1e-9);
+    let e = planner.plan(&p(0.6), &env, &Budget::unlimited()).unwrap_err();
+    assert!(matches!(e, planner_service::PlanError::NoPath(_)), "{e}");
 }
