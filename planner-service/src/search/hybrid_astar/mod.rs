@@ -11,10 +11,17 @@
 //! - [`analytic`]: the collision-checked Dubins shot to the goal.
 //!
 //! # Cost
-//! `f = g + h` with `g` the sum over primitives of `length * (1 + non_straight_penalty if
-//! turning) + length * steering_change_penalty * |change of curvature / kappa_max|` (the
+//! `f = g + w * h` with `g` the sum over primitives of `length * (1 + non_straight_penalty
+//! if turning) + length * steering_change_penalty * |change of curvature / kappa_max|` (the
 //! paper's SO term, eq. 1; DSO and DMO belong to local replanning). The penalties only add
-//! cost, so a heuristic below the remaining length stays below the remaining cost.
+//! cost, so a heuristic below the remaining length stays below the remaining cost, and the
+//! weight `w` (default 1.5, weighted A*) bounds the path's cost by `w` times the optimum.
+//!
+//! # Budget and failures
+//! The budget is polled once after the 2-D search and then every `budget_check_interval`
+//! expansions (`Timeout` with the expansions done). `NoPath` comes from the 2-D search
+//! (start not connected to the goal for the disc: no 3-D expansion at all), from the
+//! `max_expansions` cap, or from an empty open list. Reverse driving is not implemented.
 //!
 //! # What is checked is what is returned
 //! Each primitive is cut into chord pieces (at most `2 * resolution`, at most
@@ -239,7 +246,6 @@ impl HybridAstar {
             tree.closed.insert(node.key);
             expansions += 1;
             if expansions.is_multiple_of(p.budget_check_interval) && budget.exhausted() {
-                tree.open.push(entry);
                 return Err(budget.timeout(expansions));
             }
             if expansions > p.max_expansions {
