@@ -17,6 +17,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use zenoh::bytes::Encoding;
+use zenoh::qos::CongestionControl;
 use zenoh::Session;
 
 fn free_port() -> u16 {
@@ -27,7 +28,7 @@ fn config(listen: Option<u16>, connect: &[u16]) -> zenoh::Config {
     let mut c = zenoh::Config::default();
     c.insert_json5("mode", r#""peer""#).unwrap();
     c.insert_json5("scouting/multicast/enabled", "false").unwrap();
-    c.insert_json5("connect/retry/period_init_ms", "20").unwrap();
+    c.insert_json5("connect/retry", "{period_init_ms: 20, period_max_ms: 200, period_increase_factor: 2}").unwrap();
     let l: Vec<String> = listen.iter().map(|p| format!(r#""tcp/127.0.0.1:{p}""#)).collect();
     c.insert_json5("listen/endpoints", &format!("[{}]", l.join(","))).unwrap();
     let e: Vec<String> = connect.iter().map(|p| format!(r#""tcp/127.0.0.1:{p}""#)).collect();
@@ -186,7 +187,7 @@ fn main() {
             let body = serde_json::to_vec(m).unwrap();
             let c = client.clone();
             let key = keys::map(&prefix, &id);
-            async move { c.put(key, body).encoding(Encoding::APPLICATION_JSON).await.unwrap() }
+            async move { c.put(key, body).encoding(Encoding::APPLICATION_JSON).congestion_control(CongestionControl::Block).await.unwrap() }
         };
 
         // (a) overhead on a small map.

@@ -22,6 +22,7 @@ use nomopp_proto::keys;
 use nomopp_proto::msg::Map;
 use std::sync::{Arc, Mutex};
 use zenoh::bytes::{Encoding, ZBytes};
+use zenoh::qos::CongestionControl;
 use zenoh::query::Queryable;
 use zenoh::{Session, Wait};
 
@@ -80,7 +81,13 @@ impl MapPublisher {
 
     async fn put_current(&self) -> zenoh::Result<()> {
         let payload = self.latest.lock().unwrap_or_else(|p| p.into_inner()).clone();
-        self.session.put(&self.key, payload).encoding(Encoding::APPLICATION_JSON).await
+        // A map is state, and big: it is fragmented, and under the default congestion
+        // control for puts (drop) a busy link may lose a fragment and so the whole map.
+        self.session
+            .put(&self.key, payload)
+            .encoding(Encoding::APPLICATION_JSON)
+            .congestion_control(CongestionControl::Block)
+            .await
     }
 
     /// Publishes a new version: it becomes what the queryable answers, then it is put.
