@@ -224,7 +224,10 @@ fn bench(c: &mut Criterion) {
     let cases = load_cases();
     assert_eq!(cases.iter().map(|c| c.rows.len()).sum::<usize>(), 4560);
     verify(&cases);
-    table(&cases);
+    // `cargo bench` passes `--bench`; under `cargo test --benches` only the check runs.
+    if std::env::args().any(|a| a == "--bench") {
+        table(&cases);
+    }
     for case in &cases {
         let mut g = c.benchmark_group(format!("grid_astar/{}", case.name));
         g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2));

@@ -352,14 +352,14 @@ impl Query<'_> {
 
 /// The search proper: multi-source A* from `seeds` (padded index, g in cells) to the
 /// virtual goal node, reached from each target cell at its leg cost (cells). Returns the
-/// cells from a seed to a target, the total cost in cells and the expansions.
+/// cells from a seed to a target, the total cost in cells (legs included) and the expansions.
 fn search(
     q: &Query<'_>,
     s: &mut Scratch,
     seeds: &[(usize, f64)],
     targets: &[(usize, f64)],
     budget: &Budget,
-) -> Result<(Vec<(usize, usize)>, f64, u64), PlanError> {
+) -> Result<CellPath, PlanError> {
     let pw = q.pw;
     let goal = s.nodes.len() - 1;
     s.touch(goal);
@@ -389,7 +389,7 @@ fn search(
                 c = s.nodes[c as usize].parent;
             }
             cells.reverse();
-            return Ok((cells, s.nodes[goal].g, expansions));
+            return Ok(CellPath { cells, cost_cells: s.nodes[goal].g, expansions });
         }
         let fl = s.nodes[p].tag;
         if fl & CLOSED != 0 {
@@ -508,8 +508,7 @@ impl GridAstar {
             if !q.passable(s, pg, goal.0, goal.1) {
                 return Err(PlanError::GoalBlocked { x: goal.0 as f64, y: goal.1 as f64 });
             }
-            let (cells, cost_cells, expansions) = search(&q, s, &[(ps, 0.0)], &[(pg, 0.0)], budget)?;
-            Ok(CellPath { cells, cost_cells, expansions })
+            search(&q, s, &[(ps, 0.0)], &[(pg, 0.0)], budget)
         })
     }
 }
@@ -583,7 +582,7 @@ impl Planner for GridAstar {
             }
             let slack = if targets.len() == 1 && targets[0].0 == probe.pidx(gc.0, gc.1) { 0.0 } else { SQRT_2 };
             let q = Self::query(env, r, gc, slack);
-            let (cells, _cost, expansions) = search(&q, s, &seeds, &targets, budget)?;
+            let CellPath { cells, expansions, .. } = search(&q, s, &seeds, &targets, budget)?;
             let mut path = Vec::with_capacity(cells.len() + 2);
             path.push(start);
             for (cx, cy) in cells {
