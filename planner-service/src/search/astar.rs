@@ -112,21 +112,29 @@ struct Node {
 /// Moving AI set.)
 /// Stale entries (a node already expanded) are skipped by the caller through its `CLOSED`
 /// flag.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 struct Queue {
     last: u64,
-    buckets: Vec<Vec<(u64, u32)>>,
-    /// `(g bits, node)`, increasing `g` (bits of a non-negative f64 order like the f64).
+    /// Bucket `b` (1..=64) holds keys whose highest bit differing from `last` is `b - 1`.
+    buckets: [Vec<(u64, u32)>; 65],
+    /// Bit `b` set when bucket `b` is not empty.
+    occupied: u64,
+    /// `(g bits, node)` of the entries whose key is `last` (bits of a non-negative f64
+    /// order like the f64).
     ties: Vec<(u64, u32)>,
+}
+
+impl Default for Queue {
+    fn default() -> Self {
+        Queue { last: 0, buckets: std::array::from_fn(|_| Vec::new()), occupied: 0, ties: Vec::new() }
+    }
 }
 
 impl Queue {
     fn clear(&mut self) {
         self.last = 0;
-        if self.buckets.len() != 65 {
-            self.buckets = (0..65).map(|_| Vec::new()).collect();
-        }
         self.buckets.iter_mut().for_each(Vec::clear);
+        self.occupied = 0;
         self.ties.clear();
     }
 
@@ -144,18 +152,23 @@ impl Queue {
         } else {
             let b = self.bucket(key);
             self.buckets[b].push((key, node));
+            self.occupied |= 1 << b;
         }
     }
 
     /// Pops a node of least key (largest `g` among equals); `g_of` gives a node's current
-    /// `g` for entries moved into the tie heap.
+    /// `g` for entries moved into the tie stack.
     #[inline]
     fn pop(&mut self, g_of: impl Fn(u32) -> f64) -> Option<u32> {
         if let Some((_, n)) = self.ties.pop() {
             return Some(n);
         }
-        let b = (1..65).find(|&b| !self.buckets[b].is_empty())?;
+        if self.occupied == 0 {
+            return None;
+        }
+        let b = self.occupied.trailing_zeros() as usize;
         let mut items = std::mem::take(&mut self.buckets[b]);
+        self.occupied &= !(1 << b);
         self.last = items.iter().map(|e| e.0).min().unwrap_or(self.last);
         for &(k, n) in &items {
             if k == self.last {
@@ -163,6 +176,7 @@ impl Queue {
             } else {
                 let nb = self.bucket(k);
                 self.buckets[nb].push((k, n));
+                self.occupied |= 1 << nb;
             }
         }
         // The batch pops its largest `g` first; that node's children go on top of it.
@@ -303,10 +317,11 @@ impl Query<'_> {
     /// deep) the first time. Frame cells are known blocked, so `(x, y)` may wrap there.
     #[inline(always)]
     fn passable(&self, s: &mut Scratch, p: usize, x: usize, y: usize) -> bool {
-        let fl = s.touch(p);
-        if fl & KNOWN != 0 {
-            return fl & PASS != 0;
+        let t = s.nodes[p].tag;
+        if t >> FLAG_BITS == s.gen && t & KNOWN != 0 {
+            return t & PASS != 0;
         }
+        s.touch(p);
         let d = self.env.field().at_cell(x, y);
         let mut flags = KNOWN;
         if self.r == 0.0 {
