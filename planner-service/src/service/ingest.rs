@@ -108,11 +108,12 @@ impl MapLoader {
                 Ok(sample) => {
                     let key = sample.key_expr().as_str().to_string();
                     match map_id_of(&key, &self.settings.prefix) {
-                        Some(id) => {
+                        Some(id) if payload_fits(&sample, self.world.limits().max_payload_bytes) => {
                             if self.load(&id, sample.payload().to_bytes().into_owned()).await {
                                 installed += 1;
                             }
                         }
+                        Some(_) => {}
                         None => tracing::warn!(key, "map reply on a key that is not {{p}}/maps/{{id}}: dropped"),
                     }
                 }

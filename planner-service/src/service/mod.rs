@@ -61,7 +61,7 @@ pub struct ServeArgs {
     /// [default: HOSTNAME-PID].
     #[arg(long, env = "NOMOPP_INSTANCE")]
     pub instance: Option<String>,
-    /// Plans that run at once [default: the number of cores].
+    /// Plans that run at once (the default is this machine's number of cores).
     #[arg(long, env = "NOMOPP_WORKERS", default_value_t = settings::default_workers())]
     pub workers: usize,
     /// Plans that may wait for a worker; beyond workers + queue depth a query is answered `overloaded`.
