@@ -1,5 +1,39 @@
-//! sim-client: not built yet (issue 5). Prints what it will do and exits non-zero.
-fn main() {
-    eprintln!("sim-client: the simulator is not implemented yet (issue 5)");
-    std::process::exit(2);
+//! `sim-client`: flags in, [`sim_client::cli`] out. Exit 0 only when every run succeeded.
+use clap::Parser;
+use sim_client::cli::{Cli, Command};
+use std::process::ExitCode;
+
+#[tokio::main(flavor = "multi_thread")]
+async fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Show { name } => match sim_client::builtin::by_name(&name) {
+            Some(Ok(s)) => {
+                println!("{}", sim_client::builtin::to_json(&s.spec));
+                ExitCode::SUCCESS
+            }
+            Some(Err(e)) => {
+                eprintln!("sim-client: {e}");
+                ExitCode::from(2)
+            }
+            None => {
+                eprintln!("sim-client: no built-in scenario {name:?} (expected {})", sim_client::builtin::NAMES.join(", "));
+                ExitCode::from(2)
+            }
+        },
+        Command::Run(args) => match sim_client::cli::run(args).await {
+            Ok(true) => ExitCode::SUCCESS,
+            Ok(false) => ExitCode::from(1),
+            Err(e) => {
+                eprintln!("sim-client: {e:#}");
+                ExitCode::from(2)
+            }
+        },
+    }
 }

@@ -1,0 +1,87 @@
+//! sim-client: the nomopp simulator. It plays a world of car-like robots and disc obstacles
+//! in simulated time and talks to the planner service only over zenoh, with the contract's
+//! keys and messages (`shared/PROTOCOL.md`): it publishes the map, obstacle updates and robot
+//! states, asks for plans and applies the Replans the service pushes, checks collisions
+//! itself, and reports the figures of the paper's Tables I-II.
+//!
+//! # Layout
+//! - [`scenario`]: the scenario file format (JSON) and its checks.
+//! - [`builtin`]: the built-in scenarios `complex-maze`, `warehouse-pickup`, `fleet`.
+//! - [`obstacles`]: obstacle motion in simulated time (stationary, line, loop, crossing a
+//!   path, random walk).
+//! - [`vehicle`]: the kinematic car (bicycle model) and the pure-pursuit plan follower that
+//!   applies Replans (follow / wait / stop).
+//! - [`truth`]: ground-truth collision checks, independent of the planner's code.
+//! - [`net`]: plan queries with retry and backoff, planner liveliness.
+//! - [`sim`]: the world loop ([`sim::Sim`]).
+//! - [`report`]: the contract's Simulator report and the printed table.
+//! - [`render`]: SVG / PNG pictures of a run.
+//! - [`embedded`]: the planner service in the same process (`--embedded-planner`).
+//! - [`cli`]: the `sim-client` command line.
+#![deny(missing_docs)]
+
+pub mod builtin;
+pub mod cli;
+pub mod embedded;
+pub mod net;
+pub mod obstacles;
+pub mod render;
+pub mod report;
+pub mod scenario;
+pub mod sim;
+pub mod truth;
+pub mod vehicle;
+
+pub use report::Report;
+pub use scenario::Scenario;
+pub use sim::{RunTrace, Sim, SimError, SimOptions};
+
+use std::sync::Arc;
+
+/// How to run a scenario.
+#[derive(Debug, Clone)]
+pub struct RunConfig {
+    /// Number of runs.
+    pub runs: u32,
+    /// Seed of run 0; run i uses `seed + i`.
+    pub seed: u64,
+    /// World-loop options.
+    pub sim: SimOptions,
+    /// Show a progress bar (stderr).
+    pub progress: bool,
+}
+
+/// Runs `scenario` `cfg.runs` times on `session`: waits for a planner, plays each run, and
+/// returns the report with the first run's trace (for pictures).
+///
+/// # Errors
+/// [`SimError`] when zenoh declarations fail or no planner shows up.
+pub async fn run_scenario(session: zenoh::Session, scenario: Arc<Scenario>, cfg: &RunConfig) -> Result<(Report, RunTrace), SimError> {
+    let mut sim = Sim::new(session, scenario.clone(), cfg.sim.clone()).await?;
+    sim.wait_for_planner().await?;
+    let bar = if cfg.progress {
+        let b = indicatif::ProgressBar::new(cfg.runs as u64);
+        if let Ok(style) = indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} runs, {elapsed} ({eta} left) {msg}") {
+            b.set_style(style.progress_chars("=> "));
+        }
+        b.set_prefix(scenario.name.clone());
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut per_run = Vec::with_capacity(cfg.runs as usize);
+    let mut first = RunTrace::default();
+    let mut ok = 0;
+    for run in 0..cfg.runs {
+        let (rep, trace) = sim.run(run, cfg.seed.wrapping_add(run as u64)).await;
+        ok += rep.success as u32;
+        if run == 0 {
+            first = trace;
+        }
+        per_run.push(rep);
+        bar.set_message(format!("{ok} succeeded"));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok((Report::new(&scenario.name, scenario.spec.robots.len() as u32, cfg.seed, per_run), first))
+}

@@ -1,0 +1,642 @@
+//! The world loop: robots and obstacles in simulated time, talking to the planner over zenoh.
+//!
+//! # One run
+//! 1. Every robot asks for its first plan (a get on `{p}/plan/{id}`, `track: true`) from its
+//!    (jittered) start. The world clock starts at 0 once every first plan has been answered,
+//!    so planning speed never changes what happens in the world. Path-anchored obstacles
+//!    are placed on the first plans.
+//! 2. Each step of `step_s` simulated seconds: take what arrived (liveliness, plan replies,
+//!    Replans), move the obstacles, drive each robot (pure pursuit on a kinematic car), check
+//!    ground truth (walls, obstacles, robots), and at 10 Hz of simulated time put every robot
+//!    state and visible obstacle (stamps are simulated time).
+//! 3. Pacing: simulated time runs `speedup` times faster than wall time (1 = `--realtime`).
+//!    The planner answers in wall time, so each step also yields to the network: the loop
+//!    sleeps until `wall_start + t / speedup`, and at least yields to the runtime every step.
+//!    At the default 20x a planner that takes 50 ms to send a Replan costs the robot 1 s of
+//!    simulated time, which is the honest price of a slow replanner.
+//! 4. The run ends when every robot is home or has failed, or at `time_limit_s` (a timeout).
+//!    Obstacles are deleted from the planner's world (`delete` on their keys) at the end.
+//!
+//! # Robustness
+//! - Planner gone (its liveliness token deleted): every driving robot brakes to a stop at
+//!   once (from 1 m/s in 0.67 s), in-flight plan replies are dropped; when a token is back,
+//!   each robot asks for a new plan from where it is (counted as a replan).
+//! - A `stop` Replan holds the robot; if no later Replan comes within `stop_retry_s`
+//!   (default 3 s simulated), it asks for a new plan from where it is.
+//! - Error replies are recorded per robot (`error` in the report); a robot whose re-plan
+//!   fails retries up to 3 times, 2 s apart, then gives up (the run fails).
+use crate::net::{self, Alive, PlanFailure};
+use crate::obstacles::SimObstacle;
+use crate::report::{RobotOutcome, RunReport};
+use crate::scenario::{RobotSpec, Scenario};
+use crate::truth::{disc_hits_wall, discs_overlap, Contact};
+use crate::vehicle::{Applied, Car, CarParams, Follower, Mode};
+use nomopp_proto::keys;
+use nomopp_proto::msg::{PlanRequest, PlanResponse, Pose, Replan, RobotState};
+use planner_service::service::MapPublisher;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::{HashMap, HashSet};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
+use zenoh::bytes::Encoding;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::pubsub::Subscriber;
+use zenoh::sample::{Sample, SampleKind};
+use zenoh::Session;
+
+/// Options of the world loop.
+#[derive(Debug, Clone)]
+pub struct SimOptions {
+    /// Key prefix.
+    pub prefix: String,
+    /// Simulated seconds per wall second; 1 is real time, 0 or less as fast as possible.
+    pub speedup: f64,
+    /// How long to wait (wall) for a planner and for each plan reply.
+    pub planner_patience: Duration,
+    /// Seconds a `stop` may last (simulated) before the robot asks for a new plan.
+    pub stop_retry_s: f64,
+    /// The planning time limit each request carries, seconds.
+    pub plan_time_limit_s: f64,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions {
+            prefix: keys::DEFAULT_PREFIX.to_string(),
+            speedup: 20.0,
+            planner_patience: Duration::from_secs(60),
+            stop_retry_s: 3.0,
+            plan_time_limit_s: 5.0,
+        }
+    }
+}
+
+/// Why the simulator could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A zenoh declaration failed.
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    /// No planner's liveliness token was seen in time.
+    #[error("no planner alive on {key} after {waited:?}")]
+    NoPlanner {
+        /// The liveliness key expression.
+        key: String,
+        /// How long we waited.
+        waited: Duration,
+    },
+}
+
+fn zerr(e: zenoh::Error) -> SimError {
+    SimError::Zenoh(e.to_string())
+}
+
+/// What a robot is doing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    /// Wants a plan at or after this simulated time (when a planner is alive).
+    NeedPlan { at: f64 },
+    /// A plan request is in flight.
+    Requesting,
+    /// Following (or waiting/stopped on) a plan.
+    Following,
+    /// At its goal.
+    Done,
+    /// Gave up.
+    Failed,
+}
+
+/// A point where something happened to a robot (for pictures).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Event {
+    /// Where.
+    pub x: f64,
+    /// Where.
+    pub y: f64,
+    /// Simulated time.
+    pub t: f64,
+    /// `replan`, `wait`, `stop`, `collision`, `planner_lost`.
+    pub kind: &'static str,
+}
+
+/// What a robot did in a run (for pictures).
+#[derive(Debug, Clone, Default)]
+pub struct RobotTrace {
+    /// Id.
+    pub id: String,
+    /// Radius.
+    pub radius: f64,
+    /// Start and goal.
+    pub start: Option<Pose>,
+    /// ...
+    pub goal: Option<Pose>,
+    /// The first plan.
+    pub global_path: Vec<Pose>,
+    /// Paths adopted later (replans).
+    pub later_paths: Vec<Vec<Pose>>,
+    /// Driven positions at 10 Hz.
+    pub travelled: Vec<(f64, f64)>,
+    /// Events.
+    pub events: Vec<Event>,
+}
+
+/// An obstacle's track in a run (for pictures).
+#[derive(Debug, Clone, Default)]
+pub struct ObstacleTrace {
+    /// Id.
+    pub id: String,
+    /// Radius.
+    pub radius: f64,
+    /// Whether it moves.
+    pub moving: bool,
+    /// Positions while visible, 10 Hz.
+    pub track: Vec<(f64, f64)>,
+}
+
+/// Everything a picture needs about one run.
+#[derive(Debug, Clone, Default)]
+pub struct RunTrace {
+    /// Robots.
+    pub robots: Vec<RobotTrace>,
+    /// Obstacles.
+    pub obstacles: Vec<ObstacleTrace>,
+}
+
+struct SimRobot {
+    spec: RobotSpec,
+    params: CarParams,
+    car: Car,
+    goal: Pose,
+    follower: Option<Follower>,
+    phase: Phase,
+    /// Generation of the latest request; replies of older ones are dropped.
+    generation: u64,
+    failures: u32,
+    outcome: RobotOutcome,
+    trace: RobotTrace,
+    contacts: HashSet<Contact>,
+    lost_planner: bool,
+}
+
+impl SimRobot {
+    fn new(spec: &RobotSpec, start: Pose) -> Self {
+        let rp = &spec.robot;
+        let params = CarParams::new(rp.radius_m(), rp.min_turning_radius_m(), rp.speed_mps());
+        let goal: Pose = spec.goal.into();
+        SimRobot {
+            spec: spec.clone(),
+            params,
+            car: Car::at(start),
+
+            goal,
+            follower: None,
+            phase: Phase::NeedPlan { at: 0.0 },
+            generation: 0,
+            failures: 0,
+            outcome: RobotOutcome {
+                id: spec.id.clone(),
+                direct_distance: (goal.x - start.x).hypot(goal.y - start.y),
+                ..Default::default()
+            },
+            trace: RobotTrace {
+                id: spec.id.clone(),
+                radius: params.radius_m,
+                start: Some(start),
+                goal: Some(goal),
+                ..Default::default()
+            },
+            contacts: HashSet::new(),
+            lost_planner: false,
+        }
+    }
+
+    fn request(&self, map_id: &str, opts: &SimOptions) -> PlanRequest {
+        PlanRequest {
+            map_id: map_id.to_string(),
+            start: self.car.pose,
+            goal: self.goal,
+            planner: self.spec.planner,
+            robot: self.spec.robot,
+            time_limit_s: Some(opts.plan_time_limit_s),
+            track: true,
+            allow_unknown: false,
+            seed: None,
+        }
+    }
+
+    fn event(&mut self, t: f64, kind: &'static str) {
+        self.trace.events.push(Event { x: self.car.pose.x, y: self.car.pose.y, t, kind });
+    }
+
+    fn active(&self) -> bool {
+        !matches!(self.phase, Phase::Done | Phase::Failed)
+    }
+}
+
+type PlanReply = (usize, u64, Result<PlanResponse, PlanFailure>);
+
+/// The simulator: one zenoh session, the published map, the Replan and liveliness
+/// subscriptions; [`Sim::run`] plays one run.
+pub struct Sim {
+    session: Session,
+    scenario: Arc<Scenario>,
+    opts: SimOptions,
+    _map: MapPublisher,
+    replans: Subscriber<FifoChannelHandler<Sample>>,
+    alive_sub: Subscriber<FifoChannelHandler<Sample>>,
+    alive: Alive,
+}
+
+impl Sim {
+    /// Publishes the scenario's map (put + a queryable for late joiners) and subscribes to
+    /// Replans and to the planner's liveliness.
+    ///
+    /// # Errors
+    /// [`SimError::Zenoh`] when a declaration fails.
+    pub async fn new(session: Session, scenario: Arc<Scenario>, opts: SimOptions) -> Result<Sim, SimError> {
+        let p = &opts.prefix;
+        let replans = session.declare_subscriber(format!("{p}/robots/*/replan")).await.map_err(zerr)?;
+        let alive_sub = session
+            .liveliness()
+            .declare_subscriber(keys::alive_planner_all(p))
+            .history(true)
+            .await
+            .map_err(zerr)?;
+        let map = MapPublisher::declare(&session, p, &scenario.map_id, &scenario.grid.to_map()).await.map_err(zerr)?;
+        Ok(Sim { session, scenario, opts, _map: map, replans, alive_sub, alive: Alive::default() })
+    }
+
+    fn drain_alive(&mut self) -> bool {
+        let mut changed = false;
+        while let Ok(Some(s)) = self.alive_sub.try_recv() {
+            changed |= self.alive.apply(s.key_expr().as_str(), s.kind() == SampleKind::Put);
+        }
+        changed
+    }
+
+    /// Waits until a planner's liveliness token is seen.
+    ///
+    /// # Errors
+    /// [`SimError::NoPlanner`] after `opts.planner_patience`.
+    pub async fn wait_for_planner(&mut self) -> Result<(), SimError> {
+        let t0 = Instant::now();
+        let deadline = tokio::time::Instant::now() + self.opts.planner_patience;
+        while !self.alive.any() {
+            match tokio::time::timeout_at(deadline, self.alive_sub.recv_async()).await {
+                Ok(Ok(s)) => {
+                    self.alive.apply(s.key_expr().as_str(), s.kind() == SampleKind::Put);
+                }
+                _ => {
+                    return Err(SimError::NoPlanner {
+                        key: keys::alive_planner_all(&self.opts.prefix),
+                        waited: t0.elapsed(),
+                    })
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn spawn_request(&self, i: usize, r: &mut SimRobot, tx: &mpsc::UnboundedSender<PlanReply>) {
+        r.generation += 1;
+        r.phase = Phase::Requesting;
+        let (session, prefix, id) = (self.session.clone(), self.opts.prefix.clone(), r.spec.id.clone());
+        let req = r.request(&self.scenario.map_id, &self.opts);
+        let (gen, tx, patience) = (r.generation, tx.clone(), self.opts.planner_patience);
+        tokio::spawn(async move {
+            let res = net::request_plan(&session, &prefix, &id, &req, patience).await;
+            let _ = tx.send((i, gen, res));
+        });
+    }
+
+    async fn put_json(&self, key: &str, v: &impl serde::Serialize) {
+        if let Ok(body) = serde_json::to_vec(v) {
+            if let Err(e) = self.session.put(key, body).encoding(Encoding::APPLICATION_JSON).await {
+                tracing::warn!(key, error = %e, "put failed");
+            }
+        }
+    }
+
+    /// Plays run number `run` with `seed` (start jitter, obstacle timing); returns its
+    /// figures and its trace.
+    pub async fn run(&mut self, run: u32, seed: u64) -> (RunReport, RunTrace) {
+        let sc = self.scenario.clone();
+        let spec = &sc.spec;
+        let grid = sc.grid.clone();
+        let dt = spec.step_s;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let jit = spec.jitter;
+
+        // Robots, with start jitter that keeps the disc free.
+        let mut robots: Vec<SimRobot> = spec
+            .robots
+            .iter()
+            .map(|rs| {
+                let s: Pose = rs.start.into();
+                let mut start = s;
+                if jit.start_m > 0.0 || jit.start_rad > 0.0 {
+                    let cand = Pose::new(
+                        s.x + rng.random_range(-1.0..=1.0) * jit.start_m,
+                        s.y + rng.random_range(-1.0..=1.0) * jit.start_m,
+                        nomopp_proto::validate::wrap_angle(s.theta + rng.random_range(-1.0..=1.0) * jit.start_rad),
+                    );
+                    if !disc_hits_wall(&grid, cand.x, cand.y, rs.robot.radius_m() + 0.05) {
+                        start = cand;
+                    }
+                }
+                SimRobot::new(rs, start)
+            })
+            .collect();
+        let index: HashMap<String, usize> = robots.iter().enumerate().map(|(i, r)| (r.spec.id.clone(), i)).collect();
+        let mut obstacles: Vec<SimObstacle> = spec
+            .obstacles
+            .iter()
+            .map(|o| SimObstacle::new(o, &mut rng, jit.obstacle_time_s, seed, |id| index.get(id).copied()))
+            .collect();
+
+        let (tx, mut rx) = mpsc::unbounded_channel::<PlanReply>();
+        self.drain_alive();
+        // Drop Replans left over from an earlier run.
+        while let Ok(Some(_)) = self.replans.try_recv() {}
+
+        // 1. First plans; the clock starts when all are answered.
+        for (i, r) in robots.iter_mut().enumerate() {
+            self.spawn_request(i, r, &tx);
+        }
+        let mut pending = robots.len();
+        while pending > 0 {
+            let Some((i, gen, res)) = rx.recv().await else { break };
+            if gen != robots[i].generation {
+                continue;
+            }
+            pending -= 1;
+            let r = &mut robots[i];
+            match res {
+                Ok(plan) => adopt_first(r, plan, 0.0),
+                Err(e) => {
+                    r.outcome.error = Some(e);
+                    r.phase = Phase::Failed;
+                }
+            }
+        }
+        for r in robots.iter().filter(|r| !r.trace.global_path.is_empty()) {
+            for o in obstacles.iter_mut() {
+                if o.waiting_for_anchor() == Some(r.spec.id.as_str()) {
+                    o.anchor(&r.trace.global_path, &grid);
+                }
+            }
+        }
+
+        // 2. The loop.
+        let publish_every = ((0.1 / dt).round() as u64).max(1);
+        let wall0 = Instant::now();
+        let mut step: u64 = 0;
+        let mut t = 0.0;
+        let mut timed_out = false;
+        let mut published: HashSet<usize> = HashSet::new();
+        loop {
+            // Arrivals: liveliness.
+            if self.drain_alive() {
+                if self.alive.any() {
+                    for r in robots.iter_mut().filter(|r| r.lost_planner) {
+                        r.lost_planner = false;
+                        r.phase = Phase::NeedPlan { at: t };
+                    }
+                } else {
+                    for r in robots.iter_mut().filter(|r| r.active()) {
+                        if let Some(f) = r.follower.as_mut() {
+                            f.hold(t);
+                        }
+                        r.generation += 1; // drop replies in flight
+                        r.lost_planner = true;
+                        r.phase = Phase::NeedPlan { at: f64::INFINITY };
+                        r.event(t, "planner_lost");
+                    }
+                }
+            }
+            // Plan replies (re-plans after a stop or the planner's return).
+            while let Ok((i, gen, res)) = rx.try_recv() {
+                let r = &mut robots[i];
+                if gen != r.generation || r.phase != Phase::Requesting {
+                    continue;
+                }
+                match res {
+                    Ok(plan) => {
+                        r.outcome.replanning_time_s += plan.planning_time_s;
+                        r.follower = Some(Follower::new(plan.plan_id.clone(), plan.path.clone(), &r.car.pose));
+                        r.trace.later_paths.push(plan.path);
+                        r.phase = Phase::Following;
+                        r.failures = 0;
+                    }
+                    Err(e) => {
+                        r.failures += 1;
+                        r.outcome.error = Some(e);
+                        r.phase = if r.failures > 3 { Phase::Failed } else { Phase::NeedPlan { at: t + 2.0 } };
+                    }
+                }
+            }
+            // Replans.
+            while let Ok(Some(s)) = self.replans.try_recv() {
+                let bytes = s.payload().to_bytes();
+                let Ok(value) = serde_json::from_slice::<serde_json::Value>(&bytes) else { continue };
+                let extra_time = value.get("planning_time_s").and_then(|v| v.as_f64()).unwrap_or(0.0);
+                let Ok(rp) = serde_json::from_value::<Replan>(value) else {
+                    tracing::warn!(key = %s.key_expr(), "undecodable Replan");
+                    continue;
+                };
+                let Some(&i) = index.get(&rp.robot_id) else { continue };
+                let r = &mut robots[i];
+                if r.phase != Phase::Following {
+                    continue;
+                }
+                let Some(f) = r.follower.as_mut() else { continue };
+                match f.apply(&rp, &r.car.pose, t) {
+                    Applied::Followed => {
+                        r.outcome.replans += 1;
+                        r.outcome.replanning_time_s += extra_time;
+                        r.trace.later_paths.push(f.path().to_vec());
+                        r.event(t, "replan");
+                    }
+                    Applied::Waiting => {
+                        r.outcome.waits += 1;
+                        r.outcome.replanning_time_s += extra_time;
+                        r.event(t, "wait");
+                    }
+                    Applied::Stopped => {
+                        r.outcome.stops += 1;
+                        r.outcome.replanning_time_s += extra_time;
+                        r.event(t, "stop");
+                    }
+                    Applied::Ignored => {}
+                }
+            }
+            // Robots that want a plan, and stops that lasted too long.
+            for i in 0..robots.len() {
+                let (want, long_stop) = {
+                    let r = &robots[i];
+                    let long_stop = r.phase == Phase::Following
+                        && matches!(r.follower.as_ref().map(|f| f.mode), Some(Mode::Stopped { since }) if t - since >= self.opts.stop_retry_s)
+                        && !r.lost_planner;
+                    (matches!(r.phase, Phase::NeedPlan { at } if t >= at) && self.alive.any(), long_stop)
+                };
+                if want || long_stop {
+                    let r = &mut robots[i];
+                    r.outcome.replans += 1;
+                    if let Some(f) = r.follower.as_mut() {
+                        f.hold(t);
+                    }
+                    self.spawn_request(i, r, &tx);
+                }
+            }
+
+            // Obstacles.
+            let positions: Vec<(f64, f64)> = robots.iter().map(|r| (r.car.pose.x, r.car.pose.y)).collect();
+            let mut appeared = Vec::new();
+            for (k, o) in obstacles.iter_mut().enumerate() {
+                if o.update(t, dt, &positions, &grid) {
+                    appeared.push(k);
+                }
+            }
+
+            // Robots drive.
+            for r in robots.iter_mut() {
+                let (v, k) = match (r.phase, r.follower.as_mut()) {
+                    (Phase::Following, Some(f)) => f.command(&r.car, &r.params, t),
+                    _ => (0.0, 0.0),
+                };
+                let ds = r.car.step(&r.params, v, k, dt);
+                r.outcome.travelled_length += ds;
+                if r.phase == Phase::Following && r.follower.as_ref().map(|f| f.mode) == Some(Mode::Done) && r.car.speed < 0.05 {
+                    r.phase = Phase::Done;
+                    r.outcome.reached_goal = true;
+                    r.outcome.execution_time_s = t + dt;
+                }
+            }
+            t += dt;
+            step += 1;
+
+            // Ground truth.
+            for a in 0..robots.len() {
+                let (ax, ay, ar) = (robots[a].car.pose.x, robots[a].car.pose.y, robots[a].params.radius_m);
+                let mut now: HashSet<Contact> = HashSet::new();
+                if disc_hits_wall(&grid, ax, ay, ar) {
+                    now.insert(Contact::Wall);
+                }
+                for o in obstacles.iter().filter(|o| o.visible) {
+                    if discs_overlap(ax, ay, ar, o.pos.0, o.pos.1, o.radius) {
+                        now.insert(Contact::Obstacle(o.id.clone()));
+                    }
+                }
+                for b in 0..robots.len() {
+                    if a != b {
+                        let rb = &robots[b];
+                        if discs_overlap(ax, ay, ar, rb.car.pose.x, rb.car.pose.y, rb.params.radius_m) {
+                            now.insert(Contact::Robot(rb.spec.id.clone()));
+                        }
+                    }
+                }
+                let r = &mut robots[a];
+                let new: Vec<Contact> = now.difference(&r.contacts).cloned().collect();
+                for c in new {
+                    r.outcome.collisions += 1;
+                    r.event(t, "collision");
+                    if r.outcome.contacts.len() < 16 {
+                        r.outcome.contacts.push(c);
+                    }
+                }
+                r.contacts = now;
+            }
+
+            // Publish at 10 Hz (and an obstacle at once when it appears).
+            let tick = step % publish_every == 0;
+            if tick {
+                for r in robots.iter_mut() {
+                    let state = RobotState {
+                        map_id: sc.map_id.clone(),
+                        pose: r.car.pose,
+                        speed: r.car.speed,
+                        stamp: t,
+                        plan_id: r.follower.as_ref().map(|f| f.plan_id.clone()),
+                    };
+                    r.trace.travelled.push((r.car.pose.x, r.car.pose.y));
+                    self.put_json(&keys::robot_state(&self.opts.prefix, &r.spec.id), &state).await;
+                }
+            }
+            for (k, o) in obstacles.iter_mut().enumerate() {
+                if o.visible && (tick || appeared.contains(&k)) {
+                    if tick {
+                        o.track.push(o.pos);
+                    }
+                    published.insert(k);
+                    self.put_json(&keys::obstacle(&self.opts.prefix, &sc.map_id, &o.id), &o.message(t)).await;
+                }
+            }
+
+            // End?
+            if robots.iter().all(|r| !r.active()) {
+                break;
+            }
+            if t >= spec.time_limit_s {
+                timed_out = true;
+                break;
+            }
+            // Pacing: sleep until wall_start + t / speedup; always yield.
+            if self.opts.speedup > 0.0 {
+                let target = wall0 + Duration::from_secs_f64(t / self.opts.speedup);
+                let now = Instant::now();
+                if target > now {
+                    tokio::time::sleep(target - now).await;
+                } else {
+                    tokio::task::yield_now().await;
+                }
+            } else {
+                tokio::task::yield_now().await;
+            }
+        }
+
+        // 3. Clean up: withdraw the obstacles.
+        for k in published {
+            let key = keys::obstacle(&self.opts.prefix, &sc.map_id, &obstacles[k].id);
+            if let Err(e) = self.session.delete(&key).await {
+                tracing::warn!(key, error = %e, "delete failed");
+            }
+        }
+        let trace = RunTrace {
+            robots: robots.iter().map(|r| r.trace.clone()).collect(),
+            obstacles: obstacles
+                .iter()
+                .map(|o| ObstacleTrace { id: o.id.clone(), radius: o.radius, moving: o.is_moving(), track: o.track.clone() })
+                .collect(),
+        };
+        let outcomes = robots
+            .into_iter()
+            .map(|mut r| {
+                if !r.outcome.reached_goal {
+                    r.outcome.execution_time_s = t;
+                }
+                r.outcome
+            })
+            .collect();
+        (RunReport::from_outcomes(run, seed, t, timed_out, outcomes), trace)
+    }
+
+    /// The session (to close it).
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+}
+
+fn adopt_first(r: &mut SimRobot, plan: PlanResponse, _t: f64) {
+    r.outcome.global_path_length = path_length(&plan.path);
+    r.outcome.global_planning_time_s = plan.planning_time_s;
+    r.trace.global_path = plan.path.clone();
+    r.follower = Some(Follower::new(plan.plan_id, plan.path, &r.car.pose));
+    r.phase = Phase::Following;
+}
+
+/// Length of a polyline of poses, metres.
+pub fn path_length(path: &[Pose]) -> f64 {
+    path.windows(2).map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y)).sum()
+}

@@ -1,0 +1,483 @@
+//! The simulated robot: a kinematic car (bicycle model) and the plan follower that drives it
+//! (pure pursuit) and applies Replans.
+//!
+//! **Car.** State `(x, y, theta, v)`. Each step the speed moves towards the command within
+//! the acceleration limit, the steering angle is limited by the minimum turning radius
+//! (`tan(delta_max) = wheelbase / min_turning_radius`), and the pose advances along the exact
+//! arc of curvature `tan(delta) / wheelbase` (the bicycle model with its rear axle at the
+//! pose). Forward driving only, as the planners plan.
+//!
+//! **Follower.** Keeps the plan being followed (its id, revision and path), how far along it
+//! the robot is (arc length of its projection, searched in a window ahead so a path that
+//! passes near itself does not make it jump), and a mode: driving, waiting until a time,
+//! stopped, or done. Pure pursuit aims at the path point `lookahead` metres ahead; the
+//! curvature to reach it is `2 * y_local / d^2`. Speed slows to stop at the path's end.
+use nomopp_proto::msg::{Pose, Replan, ReplanAction};
+
+/// Car parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarParams {
+    /// Disc radius, metres.
+    pub radius_m: f64,
+    /// Minimum turning radius, metres.
+    pub min_turning_radius_m: f64,
+    /// Cruise speed, m/s.
+    pub speed_mps: f64,
+    /// Acceleration and braking limit, m/s^2. Default 1.5: from 1 m/s to rest in 0.67 s.
+    pub accel_mps2: f64,
+    /// Wheelbase of the bicycle model, metres. Default 0.5.
+    pub wheelbase_m: f64,
+    /// Pure-pursuit lookahead, metres. Default 0.6.
+    pub lookahead_m: f64,
+    /// Distance to the goal at which the robot counts as arrived, metres. Default 0.25.
+    pub goal_tolerance_m: f64,
+}
+
+impl CarParams {
+    /// Parameters for a robot of the given radius, turning radius and speed, with the
+    /// documented defaults for the rest.
+    pub fn new(radius_m: f64, min_turning_radius_m: f64, speed_mps: f64) -> Self {
+        CarParams {
+            radius_m,
+            min_turning_radius_m,
+            speed_mps,
+            accel_mps2: 1.5,
+            wheelbase_m: 0.5,
+            lookahead_m: 0.6,
+            goal_tolerance_m: 0.25,
+        }
+    }
+    /// Largest curvature the car can drive, 1/m.
+    pub fn max_curvature(&self) -> f64 {
+        1.0 / self.min_turning_radius_m
+    }
+}
+
+/// The car's state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Car {
+    /// Pose of the rear axle centre (the disc's centre).
+    pub pose: Pose,
+    /// Speed, m/s (>= 0).
+    pub speed: f64,
+}
+
+impl Car {
+    /// A car at rest.
+    pub fn at(pose: Pose) -> Self {
+        Car { pose, speed: 0.0 }
+    }
+
+    /// Advances `dt` seconds towards `target_speed` with steering for `curvature`; returns
+    /// the distance driven.
+    pub fn step(&mut self, p: &CarParams, target_speed: f64, curvature: f64, dt: f64) -> f64 {
+        let target = target_speed.clamp(0.0, p.speed_mps);
+        let dv = (target - self.speed).clamp(-p.accel_mps2 * dt, p.accel_mps2 * dt);
+        let v0 = self.speed;
+        self.speed = (self.speed + dv).max(0.0);
+        let ds = 0.5 * (v0 + self.speed) * dt;
+        // Steering angle limited by the turning radius, then the bicycle's curvature.
+        let delta_max = (p.wheelbase_m * p.max_curvature()).atan();
+        let delta = (p.wheelbase_m * curvature).atan().clamp(-delta_max, delta_max);
+        let k = delta.tan() / p.wheelbase_m;
+        self.pose = arc(&self.pose, k, ds);
+        ds
+    }
+}
+
+/// The pose after driving `ds` along an arc of curvature `k` from `from`.
+pub fn arc(from: &Pose, k: f64, ds: f64) -> Pose {
+    let th = from.theta;
+    let (x, y, t) = if (k * ds).abs() < 1e-9 {
+        (from.x + ds * th.cos(), from.y + ds * th.sin(), th)
+    } else {
+        let t = th + k * ds;
+        (from.x + (t.sin() - th.sin()) / k, from.y - (t.cos() - th.cos()) / k, t)
+    };
+    Pose::new(x, y, nomopp_proto::validate::wrap_angle(t))
+}
+
+/// What the follower is doing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mode {
+    /// Driving the path.
+    Driving,
+    /// Holding until simulated time `until` (a `wait` Replan), then driving on.
+    Waiting {
+        /// Simulated time to drive on.
+        until: f64,
+    },
+    /// Holding until told otherwise (a `stop` Replan, or the planner gone).
+    Stopped {
+        /// Simulated time it stopped.
+        since: f64,
+    },
+    /// At the goal.
+    Done,
+}
+
+/// What applying a Replan did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Applied {
+    /// A new path (follow).
+    Followed,
+    /// Waiting.
+    Waiting,
+    /// Stopped.
+    Stopped,
+    /// Ignored: another plan, an old revision, or an unusable path.
+    Ignored,
+}
+
+/// Follows one plan with pure pursuit and applies its Replans.
+#[derive(Debug, Clone)]
+pub struct Follower {
+    /// The plan being followed.
+    pub plan_id: String,
+    /// Its latest revision applied (0: as first planned).
+    pub revision: u32,
+    path: Vec<Pose>,
+    /// Cumulative arc length at each pose.
+    cum: Vec<f64>,
+    /// Arc length of the robot's projection on the path.
+    progress_m: f64,
+    /// What it is doing.
+    pub mode: Mode,
+}
+
+fn cumulative(path: &[Pose]) -> Vec<f64> {
+    let mut cum = Vec::with_capacity(path.len());
+    let mut s = 0.0;
+    for (i, p) in path.iter().enumerate() {
+        if i > 0 {
+            s += (p.x - path[i - 1].x).hypot(p.y - path[i - 1].y);
+        }
+        cum.push(s);
+    }
+    cum
+}
+
+/// Nearest point of segment `a`-`b` to `(x, y)`: (distance, parameter in [0, 1]).
+fn project(a: &Pose, b: &Pose, x: f64, y: f64) -> (f64, f64) {
+    let (dx, dy) = (b.x - a.x, b.y - a.y);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 < 1e-18 { 0.0 } else { (((x - a.x) * dx + (y - a.y) * dy) / l2).clamp(0.0, 1.0) };
+    ((a.x + t * dx - x).hypot(a.y + t * dy - y), t)
+}
+
+impl Follower {
+    /// Starts following `path` (at least one pose) of plan `plan_id` from the robot at `pose`.
+    pub fn new(plan_id: impl Into<String>, mut path: Vec<Pose>, pose: &Pose) -> Self {
+        if path.is_empty() {
+            path.push(*pose);
+        }
+        let mut f = Follower { plan_id: plan_id.into(), revision: 0, cum: cumulative(&path), path, progress_m: 0.0, mode: Mode::Driving };
+        f.progress_m = f.nearest_s(pose, 0.0, f64::INFINITY);
+        f
+    }
+
+    /// The path being followed.
+    pub fn path(&self) -> &[Pose] {
+        &self.path
+    }
+
+    /// Length of the path being followed, metres.
+    pub fn length(&self) -> f64 {
+        self.cum.last().copied().unwrap_or(0.0)
+    }
+
+    /// Arc length of the robot's projection on the path, metres.
+    pub fn progress_m(&self) -> f64 {
+        self.progress_m
+    }
+
+    /// Arc length of the nearest path point to `pose` among segments overlapping [lo, hi].
+    fn nearest_s(&self, pose: &Pose, lo: f64, hi: f64) -> f64 {
+        if self.path.len() < 2 {
+            return 0.0;
+        }
+        let mut best = (f64::INFINITY, lo.max(0.0));
+        for i in 0..self.path.len() - 1 {
+            if self.cum[i + 1] < lo || self.cum[i] > hi {
+                continue;
+            }
+            let (d, t) = project(&self.path[i], &self.path[i + 1], pose.x, pose.y);
+            if d < best.0 - 1e-12 {
+                best = (d, self.cum[i] + t * (self.cum[i + 1] - self.cum[i]));
+            }
+        }
+        best.1
+    }
+
+    /// The path point at arc length `s` (clamped to the ends).
+    pub fn point_at(&self, s: f64) -> (f64, f64) {
+        let n = self.path.len();
+        if n == 1 || s <= 0.0 {
+            return (self.path[0].x, self.path[0].y);
+        }
+        if s >= self.length() {
+            return (self.path[n - 1].x, self.path[n - 1].y);
+        }
+        let i = match self.cum.binary_search_by(|c| c.partial_cmp(&s).unwrap_or(std::cmp::Ordering::Less)) {
+            Ok(i) => i.min(n - 2),
+            Err(i) => i.saturating_sub(1).min(n - 2),
+        };
+        let seg = self.cum[i + 1] - self.cum[i];
+        let t = if seg > 0.0 { (s - self.cum[i]) / seg } else { 0.0 };
+        let (a, b) = (&self.path[i], &self.path[i + 1]);
+        (a.x + t * (b.x - a.x), a.y + t * (b.y - a.y))
+    }
+
+    /// The command for this step: `(target speed, curvature)`. Updates progress and the mode
+    /// (a finished wait drives on; arriving at the goal is `Done`).
+    pub fn command(&mut self, car: &Car, p: &CarParams, now: f64) -> (f64, f64) {
+        if let Mode::Waiting { until } = self.mode {
+            if now >= until {
+                self.mode = Mode::Driving;
+            }
+        }
+        // Progress: nearest point in a window around the last one.
+        self.progress_m = self.nearest_s(&car.pose, self.progress_m - 0.5, self.progress_m + 2.0 + p.lookahead_m);
+        let goal = self.path[self.path.len() - 1];
+        let to_goal = (goal.x - car.pose.x).hypot(goal.y - car.pose.y);
+        let remaining = (self.length() - self.progress_m).max(0.0);
+        if self.mode == Mode::Driving && to_goal <= p.goal_tolerance_m && remaining <= p.goal_tolerance_m + 0.5 {
+            self.mode = Mode::Done;
+        }
+        if self.mode != Mode::Driving {
+            return (0.0, 0.0);
+        }
+        let (lx, ly) = self.point_at(self.progress_m + p.lookahead_m);
+        let (c, s) = (car.pose.theta.cos(), car.pose.theta.sin());
+        let (dx, dy) = (lx - car.pose.x, ly - car.pose.y);
+        let (xl, yl) = (c * dx + s * dy, -s * dx + c * dy);
+        let d2 = xl * xl + yl * yl;
+        let k = if d2 < 1e-12 { 0.0 } else { 2.0 * yl / d2 };
+        let k = k.clamp(-p.max_curvature(), p.max_curvature());
+        // Slow down to stop at the end: v^2 = 2 a d, and a little creep to get there.
+        let stop_dist = remaining.max(to_goal);
+        let v = p.speed_mps.min((2.0 * p.accel_mps2 * stop_dist).sqrt()).max(0.15_f64.min(p.speed_mps));
+        (v, k)
+    }
+
+    /// Holds the robot until [`Follower::resume`] (planner lost).
+    pub fn hold(&mut self, now: f64) {
+        if self.mode != Mode::Done {
+            self.mode = Mode::Stopped { since: now };
+        }
+    }
+
+    /// Ends a hold or a wait.
+    pub fn resume(&mut self) {
+        if matches!(self.mode, Mode::Stopped { .. } | Mode::Waiting { .. }) {
+            self.mode = Mode::Driving;
+        }
+    }
+
+    /// Replaces the path (a follow), re-projecting the robot on it.
+    fn set_path(&mut self, mut path: Vec<Pose>, pose: &Pose) {
+        if path.is_empty() {
+            path.push(*pose);
+        }
+        self.cum = cumulative(&path);
+        self.path = path;
+        self.progress_m = self.nearest_s(pose, 0.0, f64::INFINITY);
+    }
+
+    /// Applies a Replan for this plan (others and old revisions are ignored).
+    ///
+    /// `follow` takes the Replan's whole `path` when it has one, else splices `subpath` over
+    /// `path[from_index..=rejoin_index]` of the current revision; `wait` holds for `wait_s`
+    /// (1 s when absent) from `now`; `stop` holds until a later Replan.
+    pub fn apply(&mut self, r: &Replan, pose: &Pose, now: f64) -> Applied {
+        if r.plan_id != self.plan_id || r.revision <= self.revision || self.mode == Mode::Done {
+            return Applied::Ignored;
+        }
+        let new_path = if !r.path.is_empty() {
+            Some(r.path.clone())
+        } else if !r.subpath.is_empty() {
+            splice(&self.path, r.from_index as usize, r.rejoin_index as usize, &r.subpath)
+        } else {
+            None
+        };
+        if r.action == ReplanAction::Follow && new_path.is_none() {
+            return Applied::Ignored;
+        }
+        self.revision = r.revision;
+        if let Some(p) = new_path {
+            self.set_path(p, pose);
+        }
+        match r.action {
+            ReplanAction::Follow => {
+                self.mode = Mode::Driving;
+                Applied::Followed
+            }
+            ReplanAction::Wait => {
+                let w = r.wait_s.filter(|w| w.is_finite() && *w >= 0.0).unwrap_or(1.0);
+                self.mode = Mode::Waiting { until: now + w };
+                Applied::Waiting
+            }
+            ReplanAction::Stop => {
+                self.mode = Mode::Stopped { since: now };
+                Applied::Stopped
+            }
+        }
+    }
+}
+
+/// `old[..from] + sub + old[rejoin+1..]`, or `None` when the indices do not fit.
+pub fn splice(old: &[Pose], from: usize, rejoin: usize, sub: &[Pose]) -> Option<Vec<Pose>> {
+    if from > rejoin || rejoin >= old.len() {
+        return None;
+    }
+    let mut out = Vec::with_capacity(old.len() + sub.len());
+    out.extend_from_slice(&old[..from]);
+    out.extend_from_slice(sub);
+    out.extend_from_slice(&old[rejoin + 1..]);
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nomopp_proto::msg::ReplanReason;
+
+    fn straight(n: usize, step: f64) -> Vec<Pose> {
+        (0..n).map(|i| Pose::new(i as f64 * step, 0.0, 0.0)).collect()
+    }
+
+    fn replan(action: ReplanAction, revision: u32) -> Replan {
+        Replan {
+            robot_id: "r1".into(),
+            plan_id: "p1".into(),
+            revision,
+            action,
+            reason: ReplanReason { kind: "predicted_collision".into(), obstacle_id: None, at: None, time_to_collision_s: None },
+            from_index: 0,
+            rejoin_index: 0,
+            subpath: vec![],
+            path: vec![],
+            wait_s: None,
+        }
+    }
+
+    fn drive(f: &mut Follower, car: &mut Car, p: &CarParams, t0: f64, secs: f64, dt: f64) -> f64 {
+        let mut t = t0;
+        let mut dist = 0.0;
+        while t < t0 + secs {
+            let (v, k) = f.command(car, p, t);
+            dist += car.step(p, v, k, dt);
+            t += dt;
+        }
+        dist
+    }
+
+    #[test]
+    fn arc_turns_a_quarter_circle() {
+        let p = arc(&Pose::new(0.0, 0.0, 0.0), 1.0, std::f64::consts::FRAC_PI_2);
+        assert!((p.x - 1.0).abs() < 1e-9 && (p.y - 1.0).abs() < 1e-9, "{p:?}");
+        assert!((p.theta - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+    }
+
+    #[test]
+    fn steering_respects_the_turning_radius() {
+        let p = CarParams::new(0.3, 2.0, 1.0);
+        let mut car = Car { pose: Pose::new(0.0, 0.0, 0.0), speed: 1.0 };
+        // Ask for a 0.5 m radius; the car drives 2 m radius: after pi m it has turned 90 deg.
+        let mut s = 0.0;
+        while s < std::f64::consts::PI {
+            s += car.step(&p, 1.0, 2.0, 0.001);
+        }
+        assert!((car.pose.theta - std::f64::consts::FRAC_PI_2).abs() < 0.01, "{:?}", car.pose);
+    }
+
+    #[test]
+    fn pure_pursuit_reaches_the_end_of_a_straight_path() {
+        let p = CarParams::new(0.3, 1.0, 1.0);
+        let mut car = Car::at(Pose::new(0.0, 0.2, 0.0));
+        let mut f = Follower::new("p1", straight(51, 0.2), &car.pose);
+        drive(&mut f, &mut car, &p, 0.0, 20.0, 0.05);
+        assert_eq!(f.mode, Mode::Done);
+        assert!((car.pose.x - 10.0).abs() < 0.3 && car.pose.y.abs() < 0.05, "{:?}", car.pose);
+    }
+
+    #[test]
+    fn follow_splices_the_subpath() {
+        let old = straight(11, 1.0);
+        let sub = vec![Pose::new(3.0, 1.0, 0.0), Pose::new(4.0, 1.0, 0.0), Pose::new(5.0, 1.0, 0.0)];
+        let s = splice(&old, 3, 5, &sub).unwrap();
+        assert_eq!(s.len(), 11);
+        assert_eq!(s[4], Pose::new(4.0, 1.0, 0.0));
+        assert_eq!(s[6], old[6]);
+        assert!(splice(&old, 5, 3, &sub).is_none());
+        assert!(splice(&old, 3, 11, &sub).is_none());
+
+        let car = Car::at(Pose::new(1.0, 0.0, 0.0));
+        let mut f = Follower::new("p1", old.clone(), &car.pose);
+        let mut r = replan(ReplanAction::Follow, 1);
+        r.from_index = 3;
+        r.rejoin_index = 5;
+        r.subpath = sub;
+        assert_eq!(f.apply(&r, &car.pose, 0.0), Applied::Followed);
+        assert_eq!(f.path()[4], Pose::new(4.0, 1.0, 0.0));
+        assert_eq!(f.revision, 1);
+        // The same revision again, another plan: ignored.
+        assert_eq!(f.apply(&r, &car.pose, 0.0), Applied::Ignored);
+        let mut other = replan(ReplanAction::Stop, 2);
+        other.plan_id = "p0".into();
+        assert_eq!(f.apply(&other, &car.pose, 0.0), Applied::Ignored);
+    }
+
+    #[test]
+    fn follow_with_a_whole_path_replaces_it_and_the_car_drives_it() {
+        let p = CarParams::new(0.3, 1.0, 1.0);
+        let mut car = Car::at(Pose::new(0.0, 0.0, 0.0));
+        let mut f = Follower::new("p1", straight(51, 0.2), &car.pose);
+        drive(&mut f, &mut car, &p, 0.0, 2.0, 0.05);
+        // A new path: a gentle lane change to y = 1 and on to x = 10.
+        let mut r = replan(ReplanAction::Follow, 1);
+        r.path = (0..=50).map(|i| {
+            let x = i as f64 * 0.2;
+            let y = if x < 3.0 { 0.0 } else if x > 7.0 { 1.0 } else { (x - 3.0) / 4.0 };
+            Pose::new(x, y, 0.0)
+        }).collect();
+        assert_eq!(f.apply(&r, &car.pose, 2.0), Applied::Followed);
+        drive(&mut f, &mut car, &p, 2.0, 20.0, 0.05);
+        assert_eq!(f.mode, Mode::Done);
+        assert!((car.pose.y - 1.0).abs() < 0.1, "{:?}", car.pose);
+    }
+
+    #[test]
+    fn wait_holds_for_wait_s_then_goes_on() {
+        let p = CarParams::new(0.3, 1.0, 1.0);
+        let mut car = Car::at(Pose::new(0.0, 0.0, 0.0));
+        let mut f = Follower::new("p1", straight(51, 0.2), &car.pose);
+        let mut r = replan(ReplanAction::Wait, 1);
+        r.wait_s = Some(3.0);
+        assert_eq!(f.apply(&r, &car.pose, 0.0), Applied::Waiting);
+        let moved = drive(&mut f, &mut car, &p, 0.0, 2.9, 0.05);
+        assert_eq!(moved, 0.0);
+        let moved = drive(&mut f, &mut car, &p, 3.0, 2.0, 0.05);
+        assert!(moved > 0.5, "{moved}");
+    }
+
+    #[test]
+    fn stop_holds_until_a_later_replan() {
+        let p = CarParams::new(0.3, 1.0, 1.0);
+        let mut car = Car::at(Pose::new(0.0, 0.0, 0.0));
+        let mut f = Follower::new("p1", straight(51, 0.2), &car.pose);
+        drive(&mut f, &mut car, &p, 0.0, 2.0, 0.05);
+        assert_eq!(f.apply(&replan(ReplanAction::Stop, 1), &car.pose, 2.0), Applied::Stopped);
+        // Brakes to rest within a second, then stays.
+        drive(&mut f, &mut car, &p, 2.0, 1.0, 0.05);
+        assert_eq!(car.speed, 0.0);
+        let x = car.pose.x;
+        drive(&mut f, &mut car, &p, 3.0, 10.0, 0.05);
+        assert_eq!(car.pose.x, x);
+        let mut go = replan(ReplanAction::Follow, 2);
+        go.path = f.path().to_vec();
+        assert_eq!(f.apply(&go, &car.pose, 13.0), Applied::Followed);
+        drive(&mut f, &mut car, &p, 13.0, 2.0, 0.05);
+        assert!(car.pose.x > x + 0.5);
+    }
+}
