@@ -14,11 +14,11 @@
 //! when cheaper, and keeps improving the best path until its budget (time limit or
 //! `max_samples`) runs out. `expansions` counts samples drawn.
 use super::hybrid_astar::analytic::{dubins_shot, ShotSpec};
+use super::hybrid_astar::heuristic::dubins_distance as dubins_length;
 use super::{check_endpoints, Budget, Planner, Problem, Solution};
 use crate::collision::Env;
 use crate::error::PlanError;
 use crate::geom::{path_length, Pose};
-use dubins_paths::f64::{DubinsPath, PosRot};
 use kiddo::{KdTree, SquaredEuclidean};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -75,10 +75,6 @@ struct TreeNode {
     edge: Vec<Pose>,
 }
 
-fn dubins_length(a: &Pose, b: &Pose, rho: f64) -> f64 {
-    DubinsPath::shortest_from(PosRot::from_floats(a.x, a.y, a.theta), PosRot::from_floats(b.x, b.y, b.theta), rho)
-        .map_or(f64::INFINITY, |p| p.length())
-}
 
 struct Grower {
     spec: ShotSpec,

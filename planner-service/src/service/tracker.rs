@@ -1,0 +1,579 @@
+//! Local replanning in the service (NO-MOPP's second level): watches every tracked plan and
+//! turns world updates into the Replan messages pushed on `{p}/robots/{id}/replan`.
+//!
+//! [`Tracker`] is synchronous: [`Tracker::handle`] takes one [`Trigger`] (a robot state, an
+//! obstacle update, a map version, a new tracked plan), reads what it needs from the
+//! [`World`], runs [`crate::replan::decide`] for the robots the trigger concerns, and returns
+//! the Replans to publish. Only the robots an update can affect are re-examined: an obstacle
+//! update re-checks the robots on its map against everything, a robot state re-checks that
+//! robot (and the robots that yield to it). [`spawn`] runs it on a thread of its own fed by a
+//! bounded channel, so the subscribers never wait for it.
+//!
+//! Per robot it keeps the current revision of the path (after splices), the revision
+//! number, progress along the path, and a hold: after a `wait` it stays quiet until the wait
+//! is over unless the conflict now needs a longer one; after a `stop` it re-examines on every
+//! world change and pushes a `follow` (reason `resume`) once the way is clear.
+//!
+//! **Fleets.** Every other tracked robot on the same map is a mover predicted along its own
+//! plan from its last state (not a straight-line extrapolation). Priority is by robot id:
+//! the robot with the greater id yields (detours or waits) to the one with the smaller id,
+//! which ignores it, so two robots never both swerve and the outcome does not depend on
+//! message order.
+use super::world::{TrackedPlan, World};
+use crate::geom::Pose;
+use crate::predict::{project_onto_path, Trajectory};
+use crate::replan::window::WindowRepair;
+use crate::replan::{decide, Decision, Mover, ReplanParams, Watched};
+use crate::search::hybrid_astar::HybridAstar;
+use crate::search::{Budget, Planner, Problem, RobotModel};
+use crate::sensing::Sensor;
+use nomopp_proto::msg::{Point, Replan, ReplanAction, ReplanReason, RobotParams};
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// What woke the tracker.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Trigger {
+    /// A robot's state was stored.
+    RobotState(String),
+    /// An obstacle on a map was put or deleted.
+    Obstacle(String),
+    /// A new version of a map was installed (or it was deleted).
+    Map(String),
+    /// A plan was tracked for this robot.
+    Plan(String),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Hold {
+    None,
+    /// Waiting until this world time.
+    Waiting(f64),
+    /// Stopped until the world changes enough.
+    Stopped,
+}
+
+#[derive(Debug, Clone)]
+struct Watch {
+    plan_id: String,
+    map_id: String,
+    map_version: u64,
+    path: Arc<Vec<Pose>>,
+    revision: u32,
+    robot: RobotModel,
+    sensor: Sensor,
+    cruise_speed_mps: f64,
+    progress_index: usize,
+    hold: Hold,
+}
+
+fn robot_model(p: &RobotParams) -> (RobotModel, Sensor, f64) {
+    (
+        RobotModel { radius_m: p.radius_m(), min_turning_radius_m: p.min_turning_radius_m() },
+        Sensor { range_m: p.sensor_range_m(), fov_deg: p.fov_deg() },
+        p.speed_mps(),
+    )
+}
+
+/// The watcher of tracked plans.
+#[derive(Debug)]
+pub struct Tracker {
+    params: ReplanParams,
+    repair: WindowRepair,
+    watches: HashMap<String, Watch>,
+}
+
+impl Tracker {
+    /// A tracker with these decision parameters.
+    pub fn new(params: ReplanParams) -> Self {
+        Tracker { params, repair: WindowRepair::default(), watches: HashMap::new() }
+    }
+
+    /// Brings the watch of `robot_id` in line with the world's tracked plan (a new plan
+    /// resets revision, progress and hold). Returns false when the robot has no tracked plan.
+    fn sync_watch(&mut self, world: &World, robot_id: &str) -> bool {
+        let Some(plan) = world.tracked_plan(robot_id) else {
+            self.watches.remove(robot_id);
+            return false;
+        };
+        let fresh = self.watches.get(robot_id).is_none_or(|w| w.plan_id != plan.plan_id);
+        if fresh {
+            self.watches.insert(robot_id.to_string(), Self::watch_for(&plan));
+        }
+        true
+    }
+
+    fn watch_for(plan: &TrackedPlan) -> Watch {
+        let (robot, sensor, cruise) = robot_model(&plan.robot);
+        Watch {
+            plan_id: plan.plan_id.clone(),
+            map_id: plan.map_id.clone(),
+            map_version: plan.map_version,
+            path: plan.path.clone(),
+            revision: 0,
+            robot,
+            sensor,
+            cruise_speed_mps: cruise,
+            progress_index: 0,
+            hold: Hold::None,
+        }
+    }
+
+    /// Robots whose watch is on `map_id`, sorted by id.
+    fn robots_on(&self, world: &World, map_id: &str) -> Vec<String> {
+        let mut ids: Vec<String> =
+            world.tracked_plans().into_iter().filter(|p| p.map_id == map_id).map(|p| p.robot_id).collect();
+        ids.sort();
+        ids
+    }
+
+    /// Handles one trigger; returns the Replans to publish, in order.
+    pub fn handle(&mut self, world: &World, trigger: &Trigger) -> Vec<Replan> {
+        let robots: Vec<String> = match trigger {
+            Trigger::RobotState(id) | Trigger::Plan(id) => {
+                // The robot itself, and the robots that yield to it (greater ids on its map).
+                let mut v = vec![id.clone()];
+                if let Some(plan) = world.tracked_plan(id) {
+                    v.extend(self.robots_on(world, &plan.map_id).into_iter().filter(|r| r > id));
+                }
+                v
+            }
+            Trigger::Obstacle(map_id) | Trigger::Map(map_id) => self.robots_on(world, map_id),
+        };
+        let mut out = Vec::new();
+        for id in robots {
+            if !self.sync_watch(world, &id) {
+                continue;
+            }
+            let map_changed = matches!(trigger, Trigger::Map(_));
+            if let Some(r) = self.examine(world, &id, map_changed) {
+                out.push(r);
+            }
+        }
+        out
+    }
+
+    /// The movers robot `id` must keep clear of: obstacles on its map, and the tracked robots
+    /// it yields to, predicted along their plans.
+    fn movers_for(&self, world: &World, id: &str, map_id: &str) -> Vec<Mover> {
+        let mut movers: Vec<Mover> = world
+            .obstacles(map_id)
+            .into_iter()
+            .map(|(oid, o)| Mover {
+                id: oid,
+                trajectory: Trajectory::linear(o.x, o.y, o.vx, o.vy, o.stamp, o.radius),
+                needs_sensing: true,
+            })
+            .collect();
+        for plan in world.tracked_plans() {
+            let other = &plan.robot_id;
+            if other.as_str() >= id || plan.map_id != map_id {
+                continue;
+            }
+            let Some(st) = world.robot_state(other) else { continue };
+            // The other robot's current revision if we watch it, else the plan it was given.
+            let fallback = Self::watch_for(&plan);
+            let w = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id).unwrap_or(&fallback);
+            let speed = match w.hold {
+                Hold::None if st.speed > 0.05 => st.speed,
+                Hold::None => w.cruise_speed_mps,
+                _ => 0.0,
+            };
+            let (s0, _, _) = project_onto_path(&w.path, st.pose.x, st.pose.y, w.progress_index);
+            movers.push(Mover {
+                id: other.clone(),
+                trajectory: Trajectory::along_path(&w.path, s0, st.stamp, speed, w.robot.radius_m),
+                needs_sensing: false,
+            });
+        }
+        movers
+    }
+
+    fn examine(&mut self, world: &World, id: &str, map_changed: bool) -> Option<Replan> {
+        let state = world.robot_state(id)?;
+        let watch = self.watches.get(id)?.clone();
+        if state.map_id != watch.map_id || state.plan_id.as_deref().is_some_and(|p| p != watch.plan_id) {
+            return None; // the robot is not following this plan
+        }
+        let map = world.map(&watch.map_id)?;
+        let plan_allow_unknown = world.tracked_plan(id).is_some_and(|p| p.allow_unknown);
+        let env = map.env_for(plan_allow_unknown);
+        let (_, progress, _) = project_onto_path(&watch.path, state.pose.x, state.pose.y, watch.progress_index);
+        if let Some(w) = self.watches.get_mut(id) {
+            w.progress_index = progress;
+        }
+        // A new map version: re-check the rest of the path on it, replan to the goal if blocked.
+        if map_changed && map.version != watch.map_version {
+            if let Some(w) = self.watches.get_mut(id) {
+                w.map_version = map.version;
+            }
+            let rest = &watch.path[progress..];
+            if env.first_blocked_segment(rest, watch.robot.radius_m).is_some() {
+                return Some(self.replan_to_goal(id, &watch, env, &state.pose, progress));
+            }
+        }
+        let movers = self.movers_for(world, id, &watch.map_id);
+        let watched = Watched {
+            path: &watch.path,
+            robot: watch.robot,
+            sensor: watch.sensor,
+            cruise_speed_mps: watch.cruise_speed_mps,
+            pose: state.pose,
+            speed_mps: if matches!(watch.hold, Hold::None) { state.speed } else { 0.0 },
+            stamp: state.stamp,
+            progress_index: progress,
+        };
+        let decision = decide(env, &watched, &movers, &self.params, &self.repair);
+        let replan = match (&decision, watch.hold) {
+            (Decision::Clear, Hold::Stopped) => {
+                // The world changed and the way is clear again: resume the same path.
+                Some(self.emit(id, ReplanAction::Follow, reason("resume", None), progress, progress, vec![watch.path[progress]], (*watch.path).clone(), None))
+            }
+            (Decision::Clear, _) => None,
+            (Decision::Wait { wait_s, .. }, Hold::Waiting(until)) if state.stamp + wait_s <= until + 1e-6 => None,
+            (Decision::Stop { .. }, Hold::Stopped) => None,
+            (Decision::Follow { conflict, from_index, rejoin_index, subpath, path }, _) => Some(self.emit(
+                id,
+                ReplanAction::Follow,
+                reason("predicted_collision", Some(conflict)),
+                *from_index,
+                *rejoin_index,
+                subpath.clone(),
+                path.clone(),
+                None,
+            )),
+            (Decision::Wait { conflict, wait_s }, _) => Some(self.emit(
+                id,
+                ReplanAction::Wait,
+                reason("predicted_collision", Some(conflict)),
+                progress,
+                progress,
+                vec![watch.path[progress]],
+                (*watch.path).clone(),
+                Some(*wait_s),
+            )),
+            (Decision::Stop { conflict }, _) => Some(self.emit(
+                id,
+                ReplanAction::Stop,
+                reason("blocked", Some(conflict)),
+                progress,
+                progress,
+                vec![watch.path[progress]],
+                (*watch.path).clone(),
+                None,
+            )),
+        };
+        if let Some(w) = self.watches.get_mut(id) {
+            match &decision {
+                Decision::Clear if matches!(w.hold, Hold::Stopped) => w.hold = Hold::None,
+                Decision::Clear => {
+                    if let Hold::Waiting(until) = w.hold {
+                        if state.stamp >= until {
+                            w.hold = Hold::None;
+                        }
+                    }
+                }
+                Decision::Wait { wait_s, .. } => w.hold = Hold::Waiting(state.stamp + wait_s),
+                Decision::Stop { .. } => w.hold = Hold::Stopped,
+                Decision::Follow { path, .. } => {
+                    w.path = Arc::new(path.clone());
+                    w.hold = Hold::None;
+                }
+            }
+        }
+        replan
+    }
+
+    /// Replans the rest of the path from the robot's position to the goal on a changed map.
+    fn replan_to_goal(&mut self, id: &str, watch: &Watch, env: &crate::collision::Env, pose: &Pose, progress: usize) -> Replan {
+        let goal = *watch.path.last().unwrap_or(pose);
+        let from_index = progress.min(watch.path.len().saturating_sub(1));
+        let start = watch.path[from_index];
+        let problem = Problem { start, goal, robot: watch.robot };
+        match HybridAstar::default().plan(&problem, env, &Budget::with_time_limit(1.0)) {
+            Ok(sol) => {
+                let mut path: Vec<Pose> = watch.path[..from_index].to_vec();
+                path.extend_from_slice(&sol.path);
+                let rejoin = watch.path.len() - 1;
+                if let Some(w) = self.watches.get_mut(id) {
+                    w.path = Arc::new(path.clone());
+                    w.hold = Hold::None;
+                }
+                self.emit(id, ReplanAction::Follow, reason("map_changed", None), from_index, rejoin, sol.path, path, None)
+            }
+            Err(_) => {
+                if let Some(w) = self.watches.get_mut(id) {
+                    w.hold = Hold::Stopped;
+                }
+                self.emit(id, ReplanAction::Stop, reason("blocked", None), from_index, from_index, vec![start], (*watch.path).clone(), None)
+            }
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn emit(
+        &mut self,
+        id: &str,
+        action: ReplanAction,
+        reason: ReplanReason,
+        from_index: usize,
+        rejoin_index: usize,
+        subpath: Vec<Pose>,
+        path: Vec<Pose>,
+        wait_s: Option<f64>,
+    ) -> Replan {
+        let w = self.watches.get_mut(id);
+        let (plan_id, revision) = match w {
+            Some(w) => {
+                w.revision += 1;
+                (w.plan_id.clone(), w.revision)
+            }
+            None => (String::new(), 0),
+        };
+        Replan {
+            robot_id: id.to_string(),
+            plan_id,
+            revision,
+            action,
+            reason,
+            from_index: from_index as u32,
+            rejoin_index: rejoin_index as u32,
+            subpath,
+            path,
+            wait_s,
+        }
+    }
+}
+
+fn reason(kind: &str, conflict: Option<&crate::replan::Conflict>) -> ReplanReason {
+    ReplanReason {
+        kind: kind.to_string(),
+        obstacle_id: conflict.map(|c| c.mover_id.clone()),
+        at: conflict.map(|c| Point { x: c.at.0, y: c.at.1 }),
+        time_to_collision_s: conflict.map(|c| c.time_to_collision_s),
+    }
+}
+
+/// The sending side of a running tracker: subscribers hand it triggers without waiting.
+#[derive(Debug, Clone)]
+pub struct TrackerHandle {
+    tx: tokio::sync::mpsc::Sender<Trigger>,
+}
+
+impl TrackerHandle {
+    /// Queues a trigger. A full queue drops it with a warning: the next update of the same
+    /// robot or map triggers the same examination, so nothing is lost for long.
+    pub fn notify(&self, trigger: Trigger) {
+        if let Err(e) = self.tx.try_send(trigger) {
+            tracing::warn!(error = %e, "tracker queue full, trigger dropped");
+        }
+    }
+}
+
+/// Runs a [`Tracker`] on a thread of its own. Each Replan it produces is passed to
+/// `publish` (which puts it on zenoh). The thread ends when every [`TrackerHandle`] is dropped.
+///
+/// # Errors
+/// The OS refused to start the thread.
+pub fn spawn(
+    world: Arc<World>,
+    params: ReplanParams,
+    queue: usize,
+    mut publish: impl FnMut(Replan) + Send + 'static,
+) -> std::io::Result<(TrackerHandle, std::thread::JoinHandle<()>)> {
+    let (tx, mut rx) = tokio::sync::mpsc::channel::<Trigger>(queue.max(1));
+    let thread = std::thread::Builder::new()
+        .name("nomopp-tracker".into())
+        .spawn(move || {
+            let mut tracker = Tracker::new(params);
+            while let Some(first) = rx.blocking_recv() {
+                // Coalesce a burst: identical triggers queued behind each other are handled once.
+                let mut batch = vec![first];
+                while let Ok(t) = rx.try_recv() {
+                    if !batch.contains(&t) {
+                        batch.push(t);
+                    }
+                }
+                for t in &batch {
+                    let replans = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| tracker.handle(&world, t))) {
+                        Ok(r) => r,
+                        Err(_) => {
+                            tracing::error!(?t, "tracker panicked on a trigger; state reset");
+                            tracker = Tracker::new(params);
+                            Vec::new()
+                        }
+                    };
+                    for r in replans {
+                        tracing::info!(robot_id = %r.robot_id, revision = r.revision, action = ?r.action, kind = %r.reason.kind, "replan");
+                        publish(r);
+                    }
+                }
+            }
+        })?;
+    Ok((TrackerHandle { tx }, thread))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::OccupancyGrid;
+    use crate::service::world::MapVersion;
+    use nomopp_proto::msg::{Obstacle, PlannerKind, RobotState};
+    use nomopp_proto::validate::Limits;
+    use std::time::Instant;
+
+    fn world_with_robot(path: &[Pose]) -> World {
+        let world = World::new(Limits::default());
+        let grid = OccupancyGrid::free(300, 120, 0.1, (0.0, 0.0)).unwrap();
+        let t = world.map_arriving("floor").unwrap();
+        world.map_built(&t, Some(MapVersion::build("floor".into(), t.seq, grid))).unwrap();
+        let version = world.map_version("floor").unwrap();
+        world
+            .track(TrackedPlan {
+                plan_id: "p1".into(),
+                robot_id: "r1".into(),
+                map_id: "floor".into(),
+                map_version: version,
+                planner: PlannerKind::HybridAstar,
+                path: Arc::new(path.to_vec()),
+                robot: RobotParams::default(),
+                allow_unknown: false,
+                stamp: None,
+                created: Instant::now(),
+            })
+            .unwrap();
+        world
+    }
+
+    fn state(x: f64, stamp: f64) -> RobotState {
+        RobotState { map_id: "floor".into(), pose: Pose::new(x, 6.0, 0.0), speed: 1.0, stamp, plan_id: Some("p1".into()) }
+    }
+
+    fn straight() -> Vec<Pose> {
+        (0..=250).map(|i| Pose::new(2.0 + i as f64 * 0.1, 6.0, 0.0)).collect()
+    }
+
+    #[test]
+    fn nothing_is_pushed_while_nothing_threatens() {
+        let path = straight();
+        let world = world_with_robot(&path);
+        let mut t = Tracker::new(ReplanParams::default());
+        world.put_robot_state("r1", state(2.0, 0.0)).unwrap();
+        assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+        let far = Obstacle { x: 10.0, y: 10.0, radius: 0.3, vx: 1.0, vy: 0.0, stamp: 0.0 };
+        world.put_obstacle("floor", "o1", far).unwrap();
+        assert!(t.handle(&world, &Trigger::Obstacle("floor".into())).is_empty());
+    }
+
+    #[test]
+    fn a_box_dropped_on_the_path_is_one_follow_then_quiet() {
+        let path = straight();
+        let world = world_with_robot(&path);
+        let mut t = Tracker::new(ReplanParams::default());
+        world.put_robot_state("r1", state(2.0, 0.0)).unwrap();
+        world.put_obstacle("floor", "box", Obstacle { x: 9.0, y: 6.0, radius: 0.5, vx: 0.0, vy: 0.0, stamp: 0.0 }).unwrap();
+        let out = t.handle(&world, &Trigger::Obstacle("floor".into()));
+        assert_eq!(out.len(), 1);
+        let r = &out[0];
+        assert_eq!((r.robot_id.as_str(), r.plan_id.as_str(), r.revision), ("r1", "p1", 1));
+        assert_eq!(r.action, ReplanAction::Follow);
+        assert_eq!(r.reason.kind, "predicted_collision");
+        assert_eq!(r.reason.obstacle_id.as_deref(), Some("box"));
+        // The splice is consistent with the previous revision's path.
+        let (f, j) = (r.from_index as usize, r.rejoin_index as usize);
+        let mut spliced = path[..f].to_vec();
+        spliced.extend_from_slice(&r.subpath);
+        spliced.extend_from_slice(&path[j + 1..]);
+        assert_eq!(spliced, r.path);
+        // The next state on the new path brings nothing new.
+        world.put_robot_state("r1", state(2.1, 0.1)).unwrap();
+        assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+    }
+
+    #[test]
+    fn two_robots_crossing_resolve_by_priority() {
+        let path = straight();
+        let world = world_with_robot(&path);
+        // r2 drives down across r1's path at x = 8, both reaching (8, 6) at t = 6.
+        let down: Vec<Pose> = (0..=110).map(|i| Pose::new(8.0, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
+        let version = world.map_version("floor").unwrap();
+        world
+            .track(TrackedPlan {
+                plan_id: "p2".into(),
+                robot_id: "r2".into(),
+                map_id: "floor".into(),
+                map_version: version,
+                planner: PlannerKind::HybridAstar,
+                path: Arc::new(down.clone()),
+                robot: RobotParams::default(),
+                allow_unknown: false,
+                stamp: None,
+                created: Instant::now(),
+            })
+            .unwrap();
+        world.put_robot_state("r1", state(2.0, 0.0)).unwrap();
+        world
+            .put_robot_state(
+                "r2",
+                RobotState { map_id: "floor".into(), pose: down[0], speed: 1.0, stamp: 0.0, plan_id: Some("p2".into()) },
+            )
+            .unwrap();
+        let mut t = Tracker::new(ReplanParams::default());
+        // Message order must not matter: r2's state first, then r1's.
+        let mut out = t.handle(&world, &Trigger::RobotState("r2".into()));
+        out.extend(t.handle(&world, &Trigger::RobotState("r1".into())));
+        // r1 has priority (smaller id): only r2 yields.
+        assert!(out.iter().all(|r| r.robot_id == "r2"), "{out:?}");
+        assert_eq!(out.len(), 1, "{out:?}");
+        assert!(matches!(out[0].action, ReplanAction::Follow | ReplanAction::Wait));
+        assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r1"));
+    }
+
+    #[test]
+    fn a_stopped_robot_resumes_when_the_way_clears() {
+        // Corridor 1.2 m wide: a box in it leaves no detour and nothing to wait for.
+        let world = World::new(Limits::default());
+        let mut grid = OccupancyGrid::free(300, 40, 0.1, (0.0, 0.0)).unwrap();
+        for cx in 0..300 {
+            for cy in 0..40 {
+                if !(14..26).contains(&cy) {
+                    grid.set(cx, cy, 100);
+                }
+            }
+        }
+        let tk = world.map_arriving("corridor").unwrap();
+        world.map_built(&tk, Some(MapVersion::build("corridor".into(), tk.seq, grid))).unwrap();
+        let path: Vec<Pose> = (0..=250).map(|i| Pose::new(2.0 + i as f64 * 0.1, 2.0, 0.0)).collect();
+        world
+            .track(TrackedPlan {
+                plan_id: "p1".into(),
+                robot_id: "r1".into(),
+                map_id: "corridor".into(),
+                map_version: world.map_version("corridor").unwrap(),
+                planner: PlannerKind::HybridAstar,
+                path: Arc::new(path.clone()),
+                robot: RobotParams::default(),
+                allow_unknown: false,
+                stamp: None,
+                created: Instant::now(),
+            })
+            .unwrap();
+        let st = |stamp: f64| RobotState { map_id: "corridor".into(), pose: path[0], speed: 1.0, stamp, plan_id: None };
+        world.put_robot_state("r1", st(0.0)).unwrap();
+        world.put_obstacle("corridor", "box", Obstacle { x: 10.0, y: 2.0, radius: 0.4, vx: 0.0, vy: 0.0, stamp: 0.0 }).unwrap();
+        let mut t = Tracker::new(ReplanParams::default());
+        let out = t.handle(&world, &Trigger::Obstacle("corridor".into()));
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].action, ReplanAction::Stop);
+        // Still blocked: quiet.
+        world.put_robot_state("r1", st(0.1)).unwrap();
+        assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+        // The box is taken away: resume.
+        world.remove_obstacle("corridor", "box");
+        let out = t.handle(&world, &Trigger::Obstacle("corridor".into()));
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].action, ReplanAction::Follow);
+        assert_eq!(out[0].reason.kind, "resume");
+        assert_eq!(out[0].revision, 2);
+    }
+}
