@@ -34,6 +34,10 @@ pub struct RobotOutcome {
     pub waits: u32,
     /// `stop` Replans applied.
     pub stops: u32,
+    /// Closest the robot's disc came to a wall, surface to surface, metres (negative: into it).
+    pub min_wall_clearance_m: f64,
+    /// Closest the first plan's poses bring the disc to a wall, metres.
+    pub global_path_min_clearance_m: f64,
     /// Simulated seconds from its first plan to its goal (or to the end of the run).
     pub execution_time_s: f64,
     /// The last error the planner answered (code and message), if any.

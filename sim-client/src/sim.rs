@@ -29,10 +29,11 @@ use crate::net::{self, Alive, PlanFailure};
 use crate::obstacles::SimObstacle;
 use crate::report::{RobotOutcome, RunReport};
 use crate::scenario::{RobotSpec, Scenario};
-use crate::truth::{disc_hits_wall, discs_overlap, Contact};
+use crate::truth::{clearance, disc_hits_wall, discs_overlap, Contact};
 use crate::vehicle::{Applied, Car, CarParams, Follower, Mode};
 use nomopp_proto::keys;
 use nomopp_proto::msg::{PlanRequest, PlanResponse, Pose, Replan, RobotState};
+use planner_service::grid::OccupancyGrid;
 use planner_service::service::MapPublisher;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -198,6 +199,8 @@ impl SimRobot {
             outcome: RobotOutcome {
                 id: spec.id.clone(),
                 direct_distance: (goal.x - start.x).hypot(goal.y - start.y),
+                min_wall_clearance_m: f64::INFINITY,
+                global_path_min_clearance_m: f64::INFINITY,
                 ..Default::default()
             },
             trace: RobotTrace {
@@ -374,7 +377,7 @@ impl Sim {
             pending -= 1;
             let r = &mut robots[i];
             match res {
-                Ok(plan) => adopt_first(r, plan, 0.0),
+                Ok(plan) => adopt_first(r, plan, &grid),
                 Err(e) => {
                     r.outcome.error = Some(e);
                     r.phase = Phase::Failed;
@@ -503,7 +506,7 @@ impl Sim {
             // Robots drive.
             for r in robots.iter_mut() {
                 let (v, k) = match (r.phase, r.follower.as_mut()) {
-                    (Phase::Following, Some(f)) => f.command(&r.car, &r.params, t),
+                    (Phase::Following, Some(f)) => f.command(&r.car, &r.params, t, dt),
                     _ => (0.0, 0.0),
                 };
                 let ds = r.car.step(&r.params, v, k, dt);
@@ -521,7 +524,11 @@ impl Sim {
             for a in 0..robots.len() {
                 let (ax, ay, ar) = (robots[a].car.pose.x, robots[a].car.pose.y, robots[a].params.radius_m);
                 let mut now: HashSet<Contact> = HashSet::new();
-                if disc_hits_wall(&grid, ax, ay, ar) {
+                let c = clearance(&grid, ax, ay, ar + 1.0) - ar;
+                if c < robots[a].outcome.min_wall_clearance_m {
+                    robots[a].outcome.min_wall_clearance_m = c;
+                }
+                if c < -crate::truth::EPS_M {
                     now.insert(Contact::Wall);
                 }
                 for o in obstacles.iter().filter(|o| o.visible) {
@@ -616,6 +623,11 @@ impl Sim {
                 if !r.outcome.reached_goal {
                     r.outcome.execution_time_s = t;
                 }
+                for v in [&mut r.outcome.min_wall_clearance_m, &mut r.outcome.global_path_min_clearance_m] {
+                    if !v.is_finite() {
+                        *v = 0.0;
+                    }
+                }
                 r.outcome
             })
             .collect();
@@ -628,8 +640,13 @@ impl Sim {
     }
 }
 
-fn adopt_first(r: &mut SimRobot, plan: PlanResponse, _t: f64) {
+fn adopt_first(r: &mut SimRobot, plan: PlanResponse, grid: &OccupancyGrid) {
     r.outcome.global_path_length = path_length(&plan.path);
+    r.outcome.global_path_min_clearance_m = plan
+        .path
+        .iter()
+        .map(|p| clearance(grid, p.x, p.y, r.params.radius_m + 1.0) - r.params.radius_m)
+        .fold(f64::INFINITY, f64::min);
     r.outcome.global_planning_time_s = plan.planning_time_s;
     r.trace.global_path = plan.path.clone();
     r.follower = Some(Follower::new(plan.plan_id, plan.path, &r.car.pose));

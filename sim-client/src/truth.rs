@@ -118,7 +118,7 @@ mod tests {
         let mut t = 0.0;
         let mut hit_at = None;
         while t < 10.0 && hit_at.is_none() {
-            let (v, k) = f.command(&car, &p, t);
+            let (v, k) = f.command(&car, &p, t, 0.01);
             car.step(&p, v, k, 0.01);
             t += 0.01;
             if disc_hits_wall(&g, car.pose.x, car.pose.y, p.radius_m) {

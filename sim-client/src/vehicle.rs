@@ -10,9 +10,15 @@
 //! **Follower.** Keeps the plan being followed (its id, revision and path), how far along it
 //! the robot is (arc length of its projection, searched in a window ahead so a path that
 //! passes near itself does not make it jump), and a mode: driving, waiting until a time,
-//! stopped, or done. Pure pursuit aims at the path point `lookahead` metres ahead; the
-//! curvature to reach it is `2 * y_local / d^2`. Speed slows to stop at the path's end.
+//! stopped, or done. Steering is [`Tracker::Feedforward`] by default (the path's curvature
+//! plus lateral/heading feedback with gains set by the lookahead) or classic pure pursuit
+//! ([`Tracker::PurePursuit`]: the arc to the path point `lookahead` ahead, curvature
+//! `2 * y_local / d^2`), which cuts corners by a few centimetres and so touches walls on
+//! plans that pass them closer than that. Speed slows to stop at the path's end.
 use nomopp_proto::msg::{Pose, Replan, ReplanAction};
+
+/// Curvature reserve of the car over the planner's minimum turning radius.
+pub const STEERING_RESERVE: f64 = 1.05;
 
 /// Car parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,6 +37,21 @@ pub struct CarParams {
     pub lookahead_m: f64,
     /// Distance to the goal at which the robot counts as arrived, metres. Default 0.25.
     pub goal_tolerance_m: f64,
+    /// Path tracking law. Default [`Tracker::Feedforward`].
+    pub tracker: Tracker,
+}
+
+/// How the follower steers onto its path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Tracker {
+    /// Classic pure pursuit: the arc through the path point `lookahead` ahead. Cuts corners
+    /// by about `lookahead^2 / (8 R)` on arcs of radius R (4.5 cm at 0.6 m and R = 1 m).
+    PurePursuit,
+    /// The path's curvature (from its pose headings) fed forward, plus feedback on lateral
+    /// and heading error, `k = k_path - e_y / L^2 - 2 e_theta / L`, with L the lookahead:
+    /// follows curvature-feasible paths to millimetres, which plans with under 1 cm of
+    /// clearance to walls need.
+    Feedforward,
 }
 
 impl CarParams {
@@ -45,11 +66,14 @@ impl CarParams {
             wheelbase_m: 0.5,
             lookahead_m: 0.6,
             goal_tolerance_m: 0.25,
+            tracker: Tracker::Feedforward,
         }
     }
-    /// Largest curvature the car can drive, 1/m.
+    /// Largest curvature the car can drive, 1/m: 5% tighter than the turning radius the
+    /// planner is told, a steering reserve so that errors on a plan's tightest arcs can
+    /// still be corrected (the planner's radius is the conservative one, as on a real car).
     pub fn max_curvature(&self) -> f64 {
-        1.0 / self.min_turning_radius_m
+        STEERING_RESERVE / self.min_turning_radius_m
     }
 }
 
@@ -228,9 +252,38 @@ impl Follower {
         (a.x + t * (b.x - a.x), a.y + t * (b.y - a.y))
     }
 
-    /// The command for this step: `(target speed, curvature)`. Updates progress and the mode
+    /// The path's frame at arc length `s`: position, tangent heading and curvature. Pose
+    /// headings are used when they agree with the segment's direction (within 0.35 rad),
+    /// else the segment's direction (paths whose headings are not along travel).
+    pub fn frame_at(&self, s: f64) -> (f64, f64, f64, f64) {
+        let n = self.path.len();
+        if n < 2 {
+            let p = self.path[0];
+            return (p.x, p.y, p.theta, 0.0);
+        }
+        let s = s.clamp(0.0, self.length());
+        let i = match self.cum.binary_search_by(|c| c.partial_cmp(&s).unwrap_or(std::cmp::Ordering::Less)) {
+            Ok(i) => i.min(n - 2),
+            Err(i) => i.saturating_sub(1).min(n - 2),
+        };
+        let (a, b) = (&self.path[i], &self.path[i + 1]);
+        let seg = self.cum[i + 1] - self.cum[i];
+        let t = if seg > 0.0 { (s - self.cum[i]) / seg } else { 0.0 };
+        let chord = (b.y - a.y).atan2(b.x - a.x);
+        let wrap = nomopp_proto::validate::wrap_angle;
+        let consistent = seg > 1e-9 && wrap(a.theta - chord).abs() < 0.35 && wrap(b.theta - chord).abs() < 0.35;
+        let (th, k) = if consistent {
+            let d = wrap(b.theta - a.theta);
+            (wrap(a.theta + t * d), d / seg)
+        } else {
+            (chord, 0.0)
+        };
+        (a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), th, k)
+    }
+
+    /// The command for the coming step of `dt` seconds: `(target speed, curvature)`. Updates progress and the mode
     /// (a finished wait drives on; arriving at the goal is `Done`).
-    pub fn command(&mut self, car: &Car, p: &CarParams, now: f64) -> (f64, f64) {
+    pub fn command(&mut self, car: &Car, p: &CarParams, now: f64, dt: f64) -> (f64, f64) {
         if let Mode::Waiting { until } = self.mode {
             if now >= until {
                 self.mode = Mode::Driving;
@@ -247,12 +300,34 @@ impl Follower {
         if self.mode != Mode::Driving {
             return (0.0, 0.0);
         }
-        let (lx, ly) = self.point_at(self.progress_m + p.lookahead_m);
-        let (c, s) = (car.pose.theta.cos(), car.pose.theta.sin());
-        let (dx, dy) = (lx - car.pose.x, ly - car.pose.y);
-        let (xl, yl) = (c * dx + s * dy, -s * dx + c * dy);
-        let d2 = xl * xl + yl * yl;
-        let k = if d2 < 1e-12 { 0.0 } else { 2.0 * yl / d2 };
+        let k = match p.tracker {
+            Tracker::PurePursuit => {
+                let (lx, ly) = self.point_at(self.progress_m + p.lookahead_m);
+                let (c, s) = (car.pose.theta.cos(), car.pose.theta.sin());
+                let (dx, dy) = (lx - car.pose.x, ly - car.pose.y);
+                let (xl, yl) = (c * dx + s * dy, -s * dx + c * dy);
+                let d2 = xl * xl + yl * yl;
+                if d2 < 1e-12 {
+                    0.0
+                } else {
+                    2.0 * yl / d2
+                }
+            }
+            Tracker::Feedforward => {
+                // The path's own curvature, plus feedback on lateral and heading error with
+                // gains from the lookahead L (critically damped over a distance of L).
+                // Feedforward: the mean curvature over the arc the coming step drives.
+                let (px, py, pth, _) = self.frame_at(self.progress_m);
+                let ds = (car.speed.max(0.1) * dt).max(1e-3);
+                let (_, _, pth2, _) = self.frame_at(self.progress_m + ds);
+                let kref = nomopp_proto::validate::wrap_angle(pth2 - pth) / ds;
+                let (dx, dy) = (car.pose.x - px, car.pose.y - py);
+                let e_y = -pth.sin() * dx + pth.cos() * dy;
+                let e_th = nomopp_proto::validate::wrap_angle(car.pose.theta - pth);
+                let l = p.lookahead_m;
+                kref - e_y / (l * l) - 2.0 * e_th / l
+            }
+        };
         let k = k.clamp(-p.max_curvature(), p.max_curvature());
         // Slow down to stop at the end: v^2 = 2 a d, and a little creep to get there.
         let stop_dist = remaining.max(to_goal);
@@ -365,7 +440,7 @@ mod tests {
         let mut t = t0;
         let mut dist = 0.0;
         while t < t0 + secs {
-            let (v, k) = f.command(car, p, t);
+            let (v, k) = f.command(car, p, t, dt);
             dist += car.step(p, v, k, dt);
             t += dt;
         }
@@ -383,12 +458,13 @@ mod tests {
     fn steering_respects_the_turning_radius() {
         let p = CarParams::new(0.3, 2.0, 1.0);
         let mut car = Car { pose: Pose::new(0.0, 0.0, 0.0), speed: 1.0 };
-        // Ask for a 0.5 m radius; the car drives 2 m radius: after pi m it has turned 90 deg.
+        // Ask for a 0.5 m radius; the car drives 2 m / reserve: after pi m it has turned
+        // 90 deg times the reserve.
         let mut s = 0.0;
         while s < std::f64::consts::PI {
             s += car.step(&p, 1.0, 2.0, 0.001);
         }
-        assert!((car.pose.theta - std::f64::consts::FRAC_PI_2).abs() < 0.01, "{:?}", car.pose);
+        assert!((car.pose.theta - STEERING_RESERVE * std::f64::consts::FRAC_PI_2).abs() < 0.01, "{:?}", car.pose);
     }
 
     #[test]
@@ -399,6 +475,50 @@ mod tests {
         drive(&mut f, &mut car, &p, 0.0, 20.0, 0.05);
         assert_eq!(f.mode, Mode::Done);
         assert!((car.pose.x - 10.0).abs() < 0.3 && car.pose.y.abs() < 0.05, "{:?}", car.pose);
+    }
+
+    /// A quarter circle of radius 1 m densified at 0.1 m, then straight on.
+    fn arc_path() -> Vec<Pose> {
+        let mut p = vec![Pose::new(0.0, 0.0, 0.0)];
+        for i in 1..=20 {
+            p.push(Pose::new(0.1 * i as f64, 0.0, 0.0));
+        }
+        let n = 16;
+        for i in 1..=n {
+            let a = std::f64::consts::FRAC_PI_2 * i as f64 / n as f64;
+            p.push(Pose::new(2.0 + a.sin(), 1.0 - a.cos(), a));
+        }
+        for i in 1..=20 {
+            p.push(Pose::new(3.0, 1.0 + 0.1 * i as f64, std::f64::consts::FRAC_PI_2));
+        }
+        p
+    }
+
+    fn max_deviation(tracker: Tracker) -> f64 {
+        let mut p = CarParams::new(0.3, 1.0, 1.0);
+        p.tracker = tracker;
+        let path = arc_path();
+        let mut car = Car::at(path[0]);
+        let mut f = Follower::new("p", path.clone(), &car.pose);
+        let mut worst: f64 = 0.0;
+        let mut t = 0.0;
+        while t < 20.0 && f.mode != Mode::Done {
+            let (v, k) = f.command(&car, &p, t, 0.05);
+            car.step(&p, v, k, 0.05);
+            t += 0.05;
+            let d = path.windows(2).map(|w| project(&w[0], &w[1], car.pose.x, car.pose.y).0).fold(f64::INFINITY, f64::min);
+            worst = worst.max(d);
+        }
+        assert_eq!(f.mode, Mode::Done, "{tracker:?}");
+        worst
+    }
+
+    #[test]
+    fn feedforward_tracks_a_tight_arc_to_millimetres_and_pure_pursuit_cuts_it() {
+        let ff = max_deviation(Tracker::Feedforward);
+        let pp = max_deviation(Tracker::PurePursuit);
+        assert!(ff < 0.005, "feedforward {ff}");
+        assert!(pp > ff, "pure pursuit {pp} vs {ff}");
     }
 
     #[test]
