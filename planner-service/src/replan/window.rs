@@ -14,14 +14,14 @@ use super::{Repair, RepairProblem};
 use crate::collision::Env;
 use crate::geom::Pose;
 use crate::grid::OccupancyGrid;
-use crate::search::hybrid_astar::HybridAstar;
+use crate::search::hybrid_astar::{HybridAstar, HybridAstarParams};
 use crate::search::{Budget, Planner, Problem};
 use std::sync::Arc;
 
 /// Window repair parameters.
 #[derive(Debug, Clone)]
 pub struct WindowRepair {
-    /// Margin around the bounding box of the sub-path's ends, metres. Default 4.
+    /// Margin around the bounding box of the sub-path's ends, metres. Default 3.
     pub margin_m: f64,
     /// Time budget of the local search, seconds. Default 0.05.
     pub time_limit_s: f64,
@@ -34,7 +34,15 @@ pub struct WindowRepair {
 
 impl Default for WindowRepair {
     fn default() -> Self {
-        WindowRepair { margin_m: 4.0, time_limit_s: 0.05, detour_factor: 2.0, planner: HybridAstar::default() }
+        // Inside a small window the Dubins shot to the rejoin pose succeeds soon after the
+        // obstacle is passed, so try it often; a greedier weight keeps the search short.
+        let params = HybridAstarParams {
+            analytic_interval: 2,
+            heuristic_weight: 2.0,
+            max_expansions: 20_000,
+            ..HybridAstarParams::default()
+        };
+        WindowRepair { margin_m: 3.0, time_limit_s: 0.05, detour_factor: 2.0, planner: HybridAstar::new(params) }
     }
 }
 
