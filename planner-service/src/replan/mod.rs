@@ -17,7 +17,7 @@
 //!
 //! The sub-path search is a [`Repair`]: [`open_list::OpenListRepair`] (the paper's), and
 //! [`window::WindowRepair`] (a local search). The service uses the window search: on the
-//! case-study worlds the paper's repair found a detour in 2 of 25 dropped-box cases and
+//! case-study worlds the paper's repair found a detour in 8 of 25 dropped-box cases and
 //! the window search in 25 of 25 (bench `repair`, docs/algorithms.md).
 pub mod open_list;
 pub mod window;

@@ -12,7 +12,7 @@
 //!
 //! It fails where the way round is wider than a few primitives sideways or the Dubins
 //! rejoin cuts back through the obstacle, which on the case-study worlds is most of the
-//! time (2 detours found in 25 dropped-box cases, bench `repair`); the service therefore
+//! time (8 detours found in 25 dropped-box cases, bench `repair`); the service therefore
 //! uses [`super::window::WindowRepair`]. [`OpenListThenWindow`] (this first, the window
 //! search as fallback) is kept for comparison.
 use super::window::WindowRepair;
@@ -33,13 +33,13 @@ pub struct OpenListRepair {
     pub primitive_length_m: f64,
     /// Heading bins (the global planner's default). Default 72.
     pub heading_bins: u32,
-    /// Candidates tried (each a Dubins shot) before giving up. Default 12.
+    /// Candidates tried (each a Dubins shot) before giving up. Default 40 (all of them).
     pub max_candidates: usize,
 }
 
 impl Default for OpenListRepair {
     fn default() -> Self {
-        OpenListRepair { max_chain: 8, primitive_length_m: 0.5, heading_bins: 72, max_candidates: 12 }
+        OpenListRepair { max_chain: 8, primitive_length_m: 0.5, heading_bins: 72, max_candidates: 40 }
     }
 }
 
