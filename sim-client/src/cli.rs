@@ -69,6 +69,9 @@ pub struct RunArgs {
     /// Planning time limit sent with each request, seconds.
     #[arg(long, default_value_t = SimOptions::default().plan_time_limit_s)]
     pub plan_time_limit_s: f64,
+    /// Added to each robot's radius in plan requests, metres (ground truth uses the true radius).
+    #[arg(long, default_value_t = SimOptions::default().plan_margin_m)]
+    pub plan_margin_m: f64,
     /// No progress bar.
     #[arg(long)]
     pub no_progress: bool,
@@ -108,6 +111,7 @@ pub async fn run(args: RunArgs) -> anyhow::Result<bool> {
             speedup: if args.realtime { 1.0 } else { args.speedup },
             planner_patience: patience,
             plan_time_limit_s: args.plan_time_limit_s,
+            plan_margin_m: args.plan_margin_m,
             ..SimOptions::default()
         },
         progress: !args.no_progress,

@@ -57,7 +57,7 @@ pub fn svg(grid: &OccupancyGrid, trace: &RunTrace, title: &str) -> String {
     // Obstacle tracks and final positions.
     for o in &trace.obstacles {
         let colour = if o.moving { "#2ca02c" } else { "#8e44ad" };
-        if o.track.len() > 1 {
+        if o.moving && o.track.len() > 1 {
             let _ = writeln!(
                 out,
                 r#"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="1.5" stroke-opacity="0.5"/>"#,

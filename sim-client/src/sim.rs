@@ -60,6 +60,10 @@ pub struct SimOptions {
     pub stop_retry_s: f64,
     /// The planning time limit each request carries, seconds.
     pub plan_time_limit_s: f64,
+    /// Added to each robot's radius in its plan requests, metres (a safety margin: plans
+    /// may graze walls, and a car's arcs bulge up to chord^2 / 8R, 5 mm at 0.2 m chords and
+    /// R = 1 m, outside a plan's straight segments). Ground truth uses the true radius.
+    pub plan_margin_m: f64,
 }
 
 impl Default for SimOptions {
@@ -70,6 +74,7 @@ impl Default for SimOptions {
             planner_patience: Duration::from_secs(60),
             stop_retry_s: 3.0,
             plan_time_limit_s: 5.0,
+            plan_margin_m: 0.03,
         }
     }
 }
@@ -216,12 +221,14 @@ impl SimRobot {
     }
 
     fn request(&self, map_id: &str, opts: &SimOptions) -> PlanRequest {
+        let mut robot = self.spec.robot;
+        robot.radius = Some(self.params.radius_m + opts.plan_margin_m.max(0.0));
         PlanRequest {
             map_id: map_id.to_string(),
             start: self.car.pose,
             goal: self.goal,
             planner: self.spec.planner,
-            robot: self.spec.robot,
+            robot,
             time_limit_s: Some(opts.plan_time_limit_s),
             track: true,
             allow_unknown: false,
