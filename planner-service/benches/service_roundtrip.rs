@@ -9,7 +9,11 @@
 //!     most 1.5x). (b) plans per second with many concurrent requests on 100 x 100-cell maps, for
 //!     `astar` and `hybrid_astar` (target: at least 1000/s on 2 cores). (c) VmRSS from
 //!     /proc/self/status before and after 10 maps of 1000 x 1000 cells are loaded.
-//! Env: `BENCH_QUICK=1` shortens every phase (for a smoke run).
+//! Two kinds of 100 x 100 maps (0.1 m cells) for (b): "pillars" (3 x 3-cell pillars every
+//! 12 cells, an open floor) and "3 walls" (three walls with alternating gaps: every path
+//! weaves through the whole map). Requests go from the left edge to the right edge.
+//! Env: `BENCH_QUICK=1` shortens every phase (for a smoke run); `BENCH_CONCURRENCY=N` sets
+//! the requests in flight in (b) (default 32 per core).
 use nomopp_proto::keys;
 use nomopp_proto::msg::{Map, PlanResponse, Point};
 use planner_service::service::{self, Settings, World};
@@ -34,6 +38,21 @@ fn config(listen: Option<u16>, connect: &[u16]) -> zenoh::Config {
     let e: Vec<String> = connect.iter().map(|p| format!(r#""tcp/127.0.0.1:{p}""#)).collect();
     c.insert_json5("connect/endpoints", &format!("[{}]", e.join(","))).unwrap();
     c
+}
+
+/// Pillars of 3 x 3 cells every 12 cells: an open floor with scattered obstacles.
+fn pillars(w: u32, h: u32, res: f64) -> Map {
+    let mut data = vec![0i8; (w * h) as usize];
+    for py in (8..h.saturating_sub(8)).step_by(12) {
+        for px in (8..w.saturating_sub(8)).step_by(12) {
+            for y in py..py + 3 {
+                for x in px..px + 3 {
+                    data[(y * w + x) as usize] = 100;
+                }
+            }
+        }
+    }
+    Map { width: w, height: h, resolution: res, origin: Point { x: 0.0, y: 0.0 }, data }
 }
 
 fn map(w: u32, h: u32, res: f64, walls: bool) -> Map {
@@ -104,7 +123,14 @@ async fn wait_maps(world: &World, ids: &[String]) {
 }
 
 /// Sustained plans per second with `concurrency` requests in flight for `duration`.
-async fn throughput(client: &Session, prefix: &str, planner: &str, concurrency: usize, duration: Duration) -> (f64, u64, u64, f64) {
+async fn throughput(
+    client: &Session,
+    prefix: &str,
+    maps: &str,
+    planner: &str,
+    concurrency: usize,
+    duration: Duration,
+) -> (f64, u64, u64, f64) {
     let ok = Arc::new(AtomicU64::new(0));
     let failed = Arc::new(AtomicU64::new(0));
     let plan_time_us = Arc::new(AtomicU64::new(0));
@@ -112,16 +138,17 @@ async fn throughput(client: &Session, prefix: &str, planner: &str, concurrency: 
     let t0 = Instant::now();
     let mut tasks = Vec::new();
     for i in 0..concurrency {
-        let (client, prefix, planner) = (client.clone(), prefix.to_string(), planner.to_string());
+        let (client, prefix, planner, maps) = (client.clone(), prefix.to_string(), planner.to_string(), maps.to_string());
         let (ok, failed, plan_time_us) = (ok.clone(), failed.clone(), plan_time_us.clone());
         tasks.push(tokio::spawn(async move {
             let key = keys::plan(&prefix, &format!("bench{i}"));
             let mut k = i;
             while Instant::now() < deadline {
-                // Start left of the first wall, goal right of the last; rows vary.
-                let y0 = 1.0 + (k % 8) as f64;
-                let y1 = 9.0 - (k % 7) as f64;
-                let body = request(&format!("t{}", k % 4), &planner, (0.5, y0, 0.0), (9.5, y1, 0.0));
+                // From the left edge to the right edge, on rows that run between the pillars
+                // (cells 15 + 12j): every request has a path for both planners.
+                let y0 = 1.5 + 1.2 * (k % 7) as f64;
+                let y1 = 1.5 + 1.2 * ((k / 7) % 7) as f64;
+                let body = request(&format!("{maps}{}", k % 4), &planner, (0.5, y0, 0.0), (9.5, y1, 0.0));
                 k += concurrency;
                 match get_once(&client, &key, &body).await {
                     Ok(b) => {
@@ -196,6 +223,11 @@ fn main() {
         for id in &tput_ids {
             put_map(id.clone(), &map(100, 100, 0.1, true)).await;
         }
+        for i in 0..4 {
+            let id = format!("p{i}");
+            put_map(id.clone(), &pillars(100, 100, 0.1)).await;
+            tput_ids.push(id);
+        }
         tput_ids.push("small".into());
         wait_maps(&world, &tput_ids).await;
         let body = request("small", "astar", (0.5, 0.5, 0.0), (4.5, 4.5, 0.0));
@@ -221,9 +253,13 @@ fn main() {
 
         // (b) throughput.
         let dur = Duration::from_secs(if quick { 1 } else { 5 });
-        let conc = 4 * cores.max(2) * 8;
-        let astar = throughput(&client, &prefix, "astar", conc, dur).await;
-        let hybrid = throughput(&client, &prefix, "hybrid_astar", conc, dur).await;
+        let conc = std::env::var("BENCH_CONCURRENCY").ok().and_then(|v| v.parse().ok()).unwrap_or(32 * cores.max(2));
+        let mut tput = Vec::new();
+        for (maps, label) in [("p", "pillars"), ("t", "3 walls")] {
+            for planner in ["astar", "hybrid_astar"] {
+                tput.push((planner, label, throughput(&client, &prefix, maps, planner, conc, dur).await));
+            }
+        }
 
         // (c) memory with 10 maps of 1000 x 1000 cells.
         let rss_before_big = vm_rss_kb();
@@ -246,14 +282,14 @@ fn main() {
         println!("{:<58} {:>11.1} us {:>10}", "(a) planning_time_s, median", plan_m * 1e6, "");
         println!("{:<58} {:>11.1} us {:>10}", "(a) query overhead = round trip - planning_time_s, median", over_m * 1e6, "");
         println!("{:<58} {:>13.2}x {:>10}", "(a) overhead / raw get", over_m / raw_m, "<= 1.5x");
-        for (name, (rate, okn, failed, mean_ms)) in [("astar", astar), ("hybrid_astar", hybrid)] {
+        for (name, label, (rate, okn, failed, mean_ms)) in tput {
             println!(
                 "{:<58} {:>12.0}/s {:>10}",
-                format!("(b) {name} plans/s, 100x100 maps, {conc} in flight ({okn} ok, {failed} failed)"),
+                format!("(b) {name}, 100x100 {label}, {conc} in flight ({okn} ok, {failed} err)"),
                 rate,
                 ">= 1000/s"
             );
-            println!("{:<58} {:>11.3} ms {:>10}", format!("(b) {name} mean planning_time_s"), mean_ms, "");
+            println!("{:<58} {:>11.3} ms {:>10}", format!("(b)   {name} {label}: mean planning_time_s"), mean_ms, "");
         }
         println!("{:<58} {:>11.1} MB {:>10}", "(c) VmRSS at start (runtime only)", rss_start as f64 / 1024.0, "");
         println!("{:<58} {:>11.1} MB {:>10}", "(c) VmRSS, service + client idle", rss_service_idle as f64 / 1024.0, "");
