@@ -13,6 +13,7 @@
 //! - `plan`: the `{p}/plan/*` queryable's handler.
 //! - [`workers`]: admission (`overloaded`), the running-plan cap, panics as `internal`, drain.
 //! - [`map_publisher`]: [`MapPublisher`], the put-plus-queryable helper every map publisher uses.
+//! - [`tracker`]: local replanning (NO-MOPP's second level): world changes in, Replans out.
 //! - [`shutdown`]: Ctrl-C / SIGTERM for the binary.
 //!
 //! # Start-up and shutdown
@@ -46,6 +47,7 @@ use std::future::Future;
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::watch;
+use zenoh::Wait;
 
 /// Flags of `planner-service serve`. Every service setting can also come from its
 /// `NOMOPP_*` environment variable; a flag wins over the variable.
@@ -100,6 +102,28 @@ pub struct ServeArgs {
     /// On shutdown, seconds plans in flight may run on before they are cancelled.
     #[arg(long, env = "NOMOPP_SHUTDOWN_GRACE_S", default_value_t = Settings::default().shutdown_grace.as_secs_f64())]
     pub shutdown_grace_s: f64,
+    /// Local replanning: how far ahead contacts are predicted, seconds.
+    #[arg(long, env = "NOMOPP_HORIZON_S", default_value_t = crate::replan::ReplanParams::default().horizon_s)]
+    pub horizon_s: f64,
+    /// Local replanning: closer than this (surface to surface, metres) a robot waits instead of swerving.
+    #[arg(long, env = "NOMOPP_SAFETY_DISTANCE_M", default_value_t = crate::replan::ReplanParams::default().safety_distance_m)]
+    pub safety_distance_m: f64,
+}
+
+fn positive(name: &str, v: f64) -> Result<f64, String> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{name} must be a positive number, got {v}"))
+    }
+}
+
+fn non_negative(name: &str, v: f64) -> Result<f64, String> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{name} must be a non-negative number, got {v}"))
+    }
 }
 
 fn secs(name: &str, v: f64) -> Result<Duration, String> {
@@ -130,6 +154,12 @@ impl ServeArgs {
             map_fetch_timeout: secs("--map-fetch-timeout-s", self.map_fetch_timeout_s)?,
             map_builders: self.map_builders,
             shutdown_grace: secs("--shutdown-grace-s", self.shutdown_grace_s)?,
+            replan: crate::replan::ReplanParams {
+                horizon_s: positive("--horizon-s", self.horizon_s)?,
+                safety_distance_m: non_negative("--safety-distance-m", self.safety_distance_m)?,
+                ..crate::replan::ReplanParams::default()
+            },
+            tracker_queue: Settings::default().tracker_queue,
         };
         s.check()?;
         Ok(s)
@@ -222,6 +252,23 @@ async fn serve(
     let token = session.liveliness().declare_token(&token_key).await.map_err(zerr("declare liveliness token"))?;
     tracing::info!(token = token_key, workers = settings.workers, queue_depth = settings.queue_depth, "planner service ready");
 
+    // Local replanning: every world change reaches the tracker; its Replans go out here.
+    let replan_session = session.clone();
+    let replan_prefix = p.clone();
+    let (tracker_handle, tracker_thread) = tracker::spawn(world.clone(), settings.replan, settings.tracker_queue, move |r| {
+        let key = keys::replan(&replan_prefix, &r.robot_id);
+        match serde_json::to_vec(&r) {
+            Ok(bytes) => {
+                if let Err(e) = replan_session.put(&key, bytes).encoding(zenoh::bytes::Encoding::APPLICATION_JSON).wait() {
+                    tracing::warn!(key, error = %e, "publishing a replan failed");
+                }
+            }
+            Err(e) => tracing::error!(error = %e, "encoding a replan failed"),
+        }
+    })
+    .map_err(|e| ServiceError::Settings(format!("cannot start the tracker thread: {e}")))?;
+    world.attach_tracker(tracker_handle);
+
     let pool = workers::Pool::new(settings.workers, settings.queue_depth);
     let ctx = Arc::new(plan::PlanContext::new(world.clone(), settings.clone(), session.clone(), loader));
     tokio::pin!(shutdown);
@@ -254,6 +301,10 @@ async fn serve(
             Ok(Err(e)) => tracing::error!(subscription = name, error = %e, "subscription task failed"),
             Err(_) => tracing::error!(subscription = name, "subscription task did not stop"),
         }
+    }
+    world.detach_tracker();
+    if tokio::task::spawn_blocking(move || tracker_thread.join()).await.is_err() {
+        tracing::error!("the tracker thread did not stop cleanly");
     }
     if let Err(e) = token.undeclare().await {
         tracing::warn!(error = %e, "undeclaring the liveliness token failed");

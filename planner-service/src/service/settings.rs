@@ -34,6 +34,11 @@ pub struct Settings {
     /// On shutdown, how long plans in flight may run before their budgets are cancelled
     /// (they are then answered `timeout`). Every query in flight is answered either way.
     pub shutdown_grace: Duration,
+    /// Local replanning: prediction horizon, safety distance and the rest
+    /// ([`crate::replan::ReplanParams`], documented defaults).
+    pub replan: crate::replan::ReplanParams,
+    /// World changes queued for the tracker; beyond it they are dropped with a warning.
+    pub tracker_queue: usize,
 }
 
 /// The number of cores, at least 1.
@@ -70,6 +75,8 @@ impl Default for Settings {
             map_fetch_timeout: Duration::from_secs(2),
             map_builders: 2,
             shutdown_grace: Duration::from_secs(5),
+            replan: crate::replan::ReplanParams::default(),
+            tracker_queue: 4096,
         }
     }
 }

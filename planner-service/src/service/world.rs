@@ -10,6 +10,9 @@
 //!
 //! Every change bumps a counter published on a `tokio::sync::watch` channel
 //! ([`World::changes`]): a watcher wakes once per burst of changes and reads the latest state.
+//! Every change is also handed, as a [`Trigger`] naming what changed, to the tracker of
+//! local replanning once one is attached ([`World::attach_tracker`]).
+use super::tracker::{TrackerHandle, Trigger};
 use crate::collision::Env;
 use crate::grid::OccupancyGrid;
 use nomopp_proto::msg::{Obstacle, PlannerKind, Pose, RobotParams, RobotState};
@@ -127,6 +130,8 @@ pub struct World {
     limits: Limits,
     state: Mutex<State>,
     changes: tokio::sync::watch::Sender<u64>,
+    /// Where changes go for local replanning, once the service has started its tracker.
+    tracker: Mutex<Option<TrackerHandle>>,
 }
 
 /// A ticket for a map payload that arrived: taken in arrival order (before the slow decode),
@@ -142,7 +147,12 @@ pub struct MapTicket {
 impl World {
     /// An empty world under these limits.
     pub fn new(limits: Limits) -> Self {
-        World { limits, state: Mutex::new(State::default()), changes: tokio::sync::watch::channel(0).0 }
+        World {
+            limits,
+            state: Mutex::new(State::default()),
+            changes: tokio::sync::watch::channel(0).0,
+            tracker: Mutex::new(None),
+        }
     }
 
     /// The limits.
@@ -156,8 +166,22 @@ impl World {
         self.state.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    fn changed(&self) {
+    fn changed(&self, what: Trigger) {
         self.changes.send_modify(|n| *n += 1);
+        let tracker = self.tracker.lock().unwrap_or_else(|p| p.into_inner()).clone();
+        if let Some(t) = tracker {
+            t.notify(what);
+        }
+    }
+
+    /// Hands every later change to a running tracker (local replanning).
+    pub fn attach_tracker(&self, handle: TrackerHandle) {
+        *self.tracker.lock().unwrap_or_else(|p| p.into_inner()) = Some(handle);
+    }
+
+    /// Lets go of the tracker (its thread ends once nothing else holds its handle).
+    pub fn detach_tracker(&self) {
+        self.tracker.lock().unwrap_or_else(|p| p.into_inner()).take();
     }
 
     /// A receiver that sees a new value after every change of the world.
@@ -207,7 +231,7 @@ impl World {
         }
         drop(s);
         if result.is_ok() {
-            self.changed();
+            self.changed(Trigger::Map(ticket.map_id.clone()));
         }
         result
     }
@@ -217,7 +241,7 @@ impl World {
     pub fn remove_map(&self, map_id: &str) -> bool {
         let removed = self.lock().maps.remove(map_id).is_some_and(|s| s.current.is_some());
         if removed {
-            self.changed();
+            self.changed(Trigger::Map(map_id.to_string()));
         }
         removed
     }
@@ -263,7 +287,7 @@ impl World {
         }
         s.obstacles.entry(map_id.to_string()).or_default().insert(obstacle_id.to_string(), o);
         drop(s);
-        self.changed();
+        self.changed(Trigger::Obstacle(map_id.to_string()));
         Ok(())
     }
 
@@ -277,7 +301,7 @@ impl World {
         }
         drop(s);
         if removed {
-            self.changed();
+            self.changed(Trigger::Obstacle(map_id.to_string()));
         }
         removed
     }
@@ -313,7 +337,7 @@ impl World {
             }
         }
         drop(s);
-        self.changed();
+        self.changed(Trigger::RobotState(robot_id.to_string()));
         Ok(())
     }
 
@@ -341,9 +365,10 @@ impl World {
         if !s.tracked.contains_key(&plan.robot_id) && s.tracked.len() >= self.limits.max_robots {
             return Err(Refused::Full(format!("{} tracked plans", self.limits.max_robots)));
         }
-        s.tracked.insert(plan.robot_id.clone(), plan);
+        let robot_id = plan.robot_id.clone();
+        s.tracked.insert(robot_id.clone(), plan);
         drop(s);
-        self.changed();
+        self.changed(Trigger::Plan(robot_id));
         Ok(())
     }
 
@@ -364,7 +389,7 @@ impl World {
     pub fn untrack(&self, robot_id: &str) -> Option<TrackedPlan> {
         let p = self.lock().tracked.remove(robot_id);
         if p.is_some() {
-            self.changed();
+            self.changed(Trigger::Plan(robot_id.to_string()));
         }
         p
     }
