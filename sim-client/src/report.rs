@@ -43,6 +43,9 @@ pub struct RobotOutcome {
     /// The last error the planner answered (code and message), if any.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<crate::net::PlanFailure>,
+    /// What happened to it and where (replan, wait, stop, collision, planner_lost), up to 200.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub events: Vec<crate::sim::Event>,
     /// What it collided with, first contacts.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub contacts: Vec<crate::truth::Contact>,

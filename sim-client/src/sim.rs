@@ -237,7 +237,11 @@ impl SimRobot {
     }
 
     fn event(&mut self, t: f64, kind: &'static str) {
-        self.trace.events.push(Event { x: self.car.pose.x, y: self.car.pose.y, t, kind });
+        let e = Event { x: self.car.pose.x, y: self.car.pose.y, t, kind };
+        self.trace.events.push(e);
+        if self.outcome.events.len() < 200 {
+            self.outcome.events.push(e);
+        }
     }
 
     fn active(&self) -> bool {
