@@ -228,3 +228,21 @@ async fn robots_stop_when_the_planner_goes_and_resume_when_it_is_back() {
     let _ = session.close().await;
     second.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn the_example_scenario_on_a_ros_map_file_runs_clean() {
+    let p = prefix("file");
+    let port = free_port();
+    let planner = Planner::start(&p, port, &[]);
+    let session = within("open", zenoh::open(config(None, &[port]))).await.unwrap();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/demo-room.json");
+    let sc = Arc::new(Scenario::load(path.to_str().unwrap()).unwrap());
+    let (report, trace) = within("demo-room", run_scenario(session.clone(), sc.clone(), &run_config(&p, 1))).await.unwrap();
+    assert_eq!(report.success_rate, 1.0, "{:#?}", report.per_run);
+    assert_eq!(report.collisions, 0);
+    // The picture of it renders.
+    let svg = sim_client::render::svg(&sc.grid, &trace, "demo-room");
+    assert!(svg.contains("stroke-dasharray") && svg.contains("#d62728"));
+    let _ = session.close().await;
+    planner.stop().await;
+}
