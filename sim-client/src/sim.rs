@@ -466,6 +466,11 @@ impl Sim {
                     continue;
                 }
                 let Some(f) = r.follower.as_mut() else { continue };
+                tracing::debug!(
+                    robot = %rp.robot_id, t, action = ?rp.action, revision = rp.revision, from = rp.from_index,
+                    rejoin = rp.rejoin_index, subpath = rp.subpath.len(), path = rp.path.len(),
+                    first = ?rp.path.first(), pose = ?r.car.pose, "replan"
+                );
                 match f.apply(&rp, &r.car.pose, t) {
                     Applied::Followed => {
                         r.outcome.replans += 1;
