@@ -15,7 +15,7 @@ use std::sync::Arc;
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     /// Neither a built-in name nor a readable file.
-    #[error("scenario {name:?}: not a built-in ({builtins}) and not a readable file: {source}")]
+    #[error("scenario {name:?}: not a built-in ({builtins}) and not a readable file")]
     NotFound {
         /// What was asked for.
         name: String,
