@@ -29,7 +29,7 @@ pub fn svg(grid: &OccupancyGrid, trace: &RunTrace, title: &str) -> String {
     let _ = writeln!(out, r#"<svg xmlns="http://www.w3.org/2000/svg" width="{wp:.0}" height="{hp:.0}" viewBox="0 0 {wp:.1} {hp:.1}">"#);
     let _ = writeln!(out, r#"<rect x="0" y="0" width="{wp:.1}" height="{hp:.1}" fill="white"/>"#);
     // Walls: one rectangle per horizontal run of blocked cells.
-    let _ = writeln!(out, r##"<g fill="#333333">"##);
+    let _ = writeln!(out, r##"<g fill="#333333" shape-rendering="crispEdges">"##);
     for cy in 0..grid.height() {
         let mut cx = 0;
         while cx < grid.width() {
