@@ -60,6 +60,13 @@ impl Trajectory {
     /// A robot at arc length `s0` along `path` at time `t0`, driving the rest of it at
     /// `speed` and then parked at the last pose. Standing still at `s0` if `speed <= 0`.
     pub fn along_path(path: &[Pose], s0: f64, t0: f64, speed: f64, radius: f64) -> Self {
+        Self::along_path_until(path, s0, t0, speed, radius, f64::INFINITY)
+    }
+
+    /// [`Trajectory::along_path`] cut after the first knot past `t_max`: the same motion up
+    /// to `t_max`, for predictions that never look further (O(horizon) instead of O(path)).
+    /// Past the cut the disc is taken to stand still, so only query up to `t_max`.
+    pub fn along_path_until(path: &[Pose], s0: f64, t0: f64, speed: f64, radius: f64, t_max: f64) -> Self {
         let mut knots = Vec::new();
         if path.is_empty() {
             return Self::stationary(0.0, 0.0, radius);
@@ -78,6 +85,9 @@ impl Trajectory {
                 knots.push((t, p.x, p.y));
                 px = p.x;
                 py = p.y;
+                if t > t_max {
+                    break;
+                }
             }
         }
         Trajectory { knots, v_before: (0.0, 0.0), v_after: (0.0, 0.0), radius }
@@ -286,6 +296,18 @@ mod tests {
                 (None, None) => {}
                 other => panic!("exact and stepped disagree: {other:?}"),
             }
+        }
+    }
+
+    #[test]
+    fn a_cut_trajectory_agrees_up_to_its_cut() {
+        let path: Vec<Pose> = (0..=200).map(|i| Pose::new(i as f64 * 0.1, (i as f64 * 0.05).sin(), 0.0)).collect();
+        let full = Trajectory::along_path(&path, 0.3, 1.0, 0.7, 0.2);
+        let cut = Trajectory::along_path_until(&path, 0.3, 1.0, 0.7, 0.2, 6.0);
+        assert!(cut.knots.len() < full.knots.len());
+        for k in 0..=50 {
+            let t = 1.0 + k as f64 * 0.1;
+            assert_eq!(full.position(t), cut.position(t));
         }
     }
 

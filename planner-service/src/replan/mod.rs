@@ -187,7 +187,7 @@ fn effective_speed(w: &Watched<'_>, params: &ReplanParams) -> f64 {
 pub fn earliest_conflict(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams) -> Option<(Conflict, Contact, usize)> {
     let (s0, _, _) = project_onto_path(w.path, w.pose.x, w.pose.y, w.progress_index);
     let speed = effective_speed(w, params);
-    let me = Trajectory::along_path(w.path, s0, w.stamp, speed, w.robot.radius_m);
+    let me = Trajectory::along_path_until(w.path, s0, w.stamp, speed, w.robot.radius_m, w.stamp + params.horizon_s);
     let mut best: Option<(Conflict, Contact, usize)> = None;
     for (i, m) in movers.iter().enumerate() {
         let (mx, my) = m.trajectory.position(w.stamp);
@@ -225,18 +225,28 @@ pub fn wait_to_clear(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams) -
             !m.needs_sensing || w.sensor.sees(&w.pose, mx, my, m.trajectory.radius)
         })
         .collect();
+    // Standing still is safe until the first mover would reach the robot where it stands.
+    let t_hit = relevant
+        .iter()
+        .filter_map(|m| first_contact(&here, &m.trajectory, w.stamp, w.stamp + params.horizon_s).map(|c| c.t))
+        .fold(f64::INFINITY, f64::min);
     let steps = (params.horizon_s / params.wait_step_s).ceil() as usize;
+    // The mover that spoiled the last candidate wait is tried first on the next one.
+    let mut last_bad = 0usize;
     for k in 1..=steps {
         let wait = k as f64 * params.wait_step_s;
         let t_go = w.stamp + wait;
-        // Standing still until t_go must be safe...
-        if relevant.iter().any(|m| first_contact(&here, &m.trajectory, w.stamp, t_go).is_some()) {
+        if t_go >= t_hit {
             return None;
         }
-        // ... and so must driving on from then.
-        let me = Trajectory::along_path(w.path, s0, t_go, speed, w.robot.radius_m);
-        if relevant.iter().all(|m| first_contact(&me, &m.trajectory, t_go, t_go + params.horizon_s).is_none()) {
-            return Some(wait);
+        let me = Trajectory::along_path_until(w.path, s0, t_go, speed, w.robot.radius_m, t_go + params.horizon_s);
+        let hits = |m: &Mover| first_contact(&me, &m.trajectory, t_go, t_go + params.horizon_s).is_some();
+        if relevant.get(last_bad).is_some_and(|m| hits(m)) {
+            continue;
+        }
+        match relevant.iter().position(|m| hits(m)) {
+            Some(i) => last_bad = i,
+            None => return Some(wait),
         }
     }
     None

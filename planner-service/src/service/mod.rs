@@ -255,7 +255,7 @@ async fn serve(
     // Local replanning: every world change reaches the tracker; its Replans go out here.
     let replan_session = session.clone();
     let replan_prefix = p.clone();
-    let (tracker_handle, tracker_thread) = tracker::spawn(world.clone(), settings.replan, settings.tracker_queue, move |r| {
+    let (tracker_handle, tracker_thread) = tracker::spawn(world.clone(), settings.replan, settings.tracker_queue, world.tracker_stats(), move |r| {
         let key = keys::replan(&replan_prefix, &r.robot_id);
         match serde_json::to_vec(&r) {
             Ok(bytes) => {

@@ -11,8 +11,11 @@
 //!
 //! Per robot it keeps the current revision of the path (after splices), the revision
 //! number, progress along the path, and a hold: after a `wait` it stays quiet until the wait
-//! is over unless the conflict now needs a longer one; after a `stop` it re-examines on every
-//! world change and pushes a `follow` (reason `resume`) once the way is clear.
+//! is over unless the conflict now needs a longer one; after a `stop` it re-examines on each
+//! of the robot's states and pushes a `follow` (reason `resume`) once the way is clear.
+//! Updates of single movers (an obstacle, another robot) are first checked against that
+//! mover alone: a robot with nothing to do stays untouched unless that mover now threatens
+//! it, which keeps a busy map's cost near one contact test per robot per update.
 //!
 //! **Fleets.** Every other tracked robot on the same map is a mover predicted along its own
 //! plan from its last state (not a straight-line extrapolation). Priority is by robot id:
@@ -23,21 +26,22 @@ use super::world::{TrackedPlan, World};
 use crate::geom::Pose;
 use crate::predict::{project_onto_path, Trajectory};
 use crate::replan::window::WindowRepair;
-use crate::replan::{decide, Decision, Mover, ReplanParams, Watched};
+use crate::replan::{decide, earliest_conflict, Decision, Mover, ReplanParams, Watched};
 use crate::search::hybrid_astar::HybridAstar;
 use crate::search::{Budget, Planner, Problem, RobotModel};
 use crate::sensing::Sensor;
 use nomopp_proto::msg::{Point, Replan, ReplanAction, ReplanReason, RobotParams};
 use std::collections::HashMap;
 use std::sync::Arc;
+use std::time::Instant;
 
 /// What woke the tracker.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Trigger {
     /// A robot's state was stored.
     RobotState(String),
-    /// An obstacle on a map was put or deleted.
-    Obstacle(String),
+    /// An obstacle on a map was put or deleted: `(map_id, obstacle_id)`.
+    Obstacle(String, String),
     /// A new version of a map was installed (or it was deleted).
     Map(String),
     /// A plan was tracked for this robot.
@@ -65,6 +69,18 @@ struct Watch {
     cruise_speed_mps: f64,
     progress_index: usize,
     hold: Hold,
+    /// The last examination found nothing to do (and no hold is on): an update of a single
+    /// mover then only needs that mover checked.
+    clear: bool,
+    /// Whether any examination has run since the plan was tracked.
+    examined: bool,
+}
+
+/// What changed, when a single mover did.
+#[derive(Debug, Clone, Copy)]
+enum Focus<'a> {
+    Obstacle(&'a str),
+    Robot(&'a str),
 }
 
 fn robot_model(p: &RobotParams) -> (RobotModel, Sensor, f64) {
@@ -116,6 +132,8 @@ impl Tracker {
             cruise_speed_mps: cruise,
             progress_index: 0,
             hold: Hold::None,
+            clear: false,
+            examined: false,
         }
     }
 
@@ -129,24 +147,33 @@ impl Tracker {
 
     /// Handles one trigger; returns the Replans to publish, in order.
     pub fn handle(&mut self, world: &World, trigger: &Trigger) -> Vec<Replan> {
-        let robots: Vec<String> = match trigger {
+        // Which robots to examine, and whether only one mover changed for them.
+        let robots: Vec<(String, Option<Focus<'_>>)> = match trigger {
             Trigger::RobotState(id) | Trigger::Plan(id) => {
                 // The robot itself, and the robots that yield to it (greater ids on its map).
-                let mut v = vec![id.clone()];
+                let mut v = vec![(id.clone(), None)];
                 if let Some(plan) = world.tracked_plan(id) {
-                    v.extend(self.robots_on(world, &plan.map_id).into_iter().filter(|r| r > id));
+                    v.extend(
+                        self.robots_on(world, &plan.map_id)
+                            .into_iter()
+                            .filter(|r| r > id)
+                            .map(|r| (r, Some(Focus::Robot(id.as_str())))),
+                    );
                 }
                 v
             }
-            Trigger::Obstacle(map_id) | Trigger::Map(map_id) => self.robots_on(world, map_id),
+            Trigger::Obstacle(map_id, oid) => {
+                self.robots_on(world, map_id).into_iter().map(|r| (r, Some(Focus::Obstacle(oid.as_str())))).collect()
+            }
+            Trigger::Map(map_id) => self.robots_on(world, map_id).into_iter().map(|r| (r, None)).collect(),
         };
         let mut out = Vec::new();
-        for id in robots {
+        let map_changed = matches!(trigger, Trigger::Map(_));
+        for (id, focus) in robots {
             if !self.sync_watch(world, &id) {
                 continue;
             }
-            let map_changed = matches!(trigger, Trigger::Map(_));
-            if let Some(r) = self.examine(world, &id, map_changed) {
+            if let Some(r) = self.examine(world, &id, map_changed, focus) {
                 out.push(r);
             }
         }
@@ -155,10 +182,15 @@ impl Tracker {
 
     /// The movers robot `id` must keep clear of: obstacles on its map, and the tracked robots
     /// it yields to, predicted along their plans.
-    fn movers_for(&self, world: &World, id: &str, map_id: &str) -> Vec<Mover> {
+    fn movers_for(&self, world: &World, id: &str, map_id: &str, until: f64, focus: Option<Focus<'_>>) -> Vec<Mover> {
         let mut movers: Vec<Mover> = world
             .obstacles(map_id)
             .into_iter()
+            .filter(|(oid, _)| match focus {
+                Some(Focus::Obstacle(f)) => oid == f,
+                Some(Focus::Robot(_)) => false,
+                None => true,
+            })
             .map(|(oid, o)| Mover {
                 id: oid,
                 trajectory: Trajectory::linear(o.x, o.y, o.vx, o.vy, o.stamp, o.radius),
@@ -169,6 +201,11 @@ impl Tracker {
             let other = &plan.robot_id;
             if other.as_str() >= id || plan.map_id != map_id {
                 continue;
+            }
+            match focus {
+                Some(Focus::Robot(f)) if f != other => continue,
+                Some(Focus::Obstacle(_)) => continue,
+                _ => {}
             }
             let Some(st) = world.robot_state(other) else { continue };
             // The other robot's current revision if we watch it, else the plan it was given.
@@ -182,14 +219,14 @@ impl Tracker {
             let (s0, _, _) = project_onto_path(&w.path, st.pose.x, st.pose.y, w.progress_index);
             movers.push(Mover {
                 id: other.clone(),
-                trajectory: Trajectory::along_path(&w.path, s0, st.stamp, speed, w.robot.radius_m),
+                trajectory: Trajectory::along_path_until(&w.path, s0, st.stamp, speed, w.robot.radius_m, until),
                 needs_sensing: false,
             });
         }
         movers
     }
 
-    fn examine(&mut self, world: &World, id: &str, map_changed: bool) -> Option<Replan> {
+    fn examine(&mut self, world: &World, id: &str, map_changed: bool, focus: Option<Focus<'_>>) -> Option<Replan> {
         let state = world.robot_state(id)?;
         let watch = self.watches.get(id)?.clone();
         if state.map_id != watch.map_id || state.plan_id.as_deref().is_some_and(|p| p != watch.plan_id) {
@@ -212,7 +249,8 @@ impl Tracker {
                 return Some(self.replan_to_goal(id, &watch, env, &state.pose, progress));
             }
         }
-        let movers = self.movers_for(world, id, &watch.map_id);
+        // Predictions look at most a wait plus a horizon ahead.
+        let until = state.stamp + 2.0 * self.params.horizon_s;
         let watched = Watched {
             path: &watch.path,
             robot: watch.robot,
@@ -223,6 +261,30 @@ impl Tracker {
             stamp: state.stamp,
             progress_index: progress,
         };
+        // Only one mover changed. If nothing was to be done before and that one predicts no
+        // contact, nothing is to be done now. A robot that is waiting or stopped is not
+        // re-decided on other movers' updates: its own next state (10 Hz) does that, which
+        // bounds the cost of a busy map to one full decision per robot state.
+        if let Some(f) = focus.filter(|_| watch.examined) {
+            if !(watch.clear && matches!(watch.hold, Hold::None)) {
+                return None;
+            }
+            let one = self.movers_for(world, id, &watch.map_id, until, Some(f));
+            if earliest_conflict(&watched, &one, &self.params).is_none() {
+                return None;
+            }
+        }
+        let movers = self.movers_for(world, id, &watch.map_id, until, None);
+        // Mid-wait, the wait stands while standing still stays safe until it ends (one
+        // contact test per mover); only then, or when the wait is over, is it re-decided.
+        if let Hold::Waiting(t_end) = watch.hold {
+            if state.stamp < t_end {
+                let here = Trajectory::stationary(state.pose.x, state.pose.y, watch.robot.radius_m);
+                if movers.iter().all(|m| crate::predict::first_contact(&here, &m.trajectory, state.stamp, t_end).is_none()) {
+                    return None;
+                }
+            }
+        }
         let decision = decide(env, &watched, &movers, &self.params, &self.repair);
         let replan = match (&decision, watch.hold) {
             (Decision::Clear, Hold::Stopped) => {
@@ -264,6 +326,9 @@ impl Tracker {
             )),
         };
         if let Some(w) = self.watches.get_mut(id) {
+            // A followed detour was checked clear of every mover.
+            w.clear = matches!(decision, Decision::Clear | Decision::Follow { .. });
+            w.examined = true;
             match &decision {
                 Decision::Clear if matches!(w.hold, Hold::Stopped) => w.hold = Hold::None,
                 Decision::Clear => {
@@ -357,16 +422,56 @@ fn reason(kind: &str, conflict: Option<&crate::replan::Conflict>) -> ReplanReaso
 /// The sending side of a running tracker: subscribers hand it triggers without waiting.
 #[derive(Debug, Clone)]
 pub struct TrackerHandle {
-    tx: tokio::sync::mpsc::Sender<Trigger>,
+    tx: tokio::sync::mpsc::Sender<(Trigger, Instant)>,
 }
 
 impl TrackerHandle {
-    /// Queues a trigger. A full queue drops it with a warning: the next update of the same
-    /// robot or map triggers the same examination, so nothing is lost for long.
+    /// Queues a trigger, stamped with the service clock for the latency figures. A full
+    /// queue drops it with a warning: the next update of the same robot or map triggers the
+    /// same examination, so nothing is lost for long.
     pub fn notify(&self, trigger: Trigger) {
-        if let Err(e) = self.tx.try_send(trigger) {
+        if let Err(e) = self.tx.try_send((trigger, Instant::now())) {
             tracing::warn!(error = %e, "tracker queue full, trigger dropped");
         }
+    }
+}
+
+/// Latency figures of a tracker: from an update's arrival in the world to the end of its
+/// examination, and, for updates that produced a Replan, to the Replan's publication.
+#[derive(Debug, Default)]
+pub struct TrackerStats {
+    inner: std::sync::Mutex<StatsInner>,
+}
+
+#[derive(Debug, Default)]
+struct StatsInner {
+    examined_s: Vec<f32>,
+    replanned_s: Vec<f32>,
+    dropped: u64,
+}
+
+/// Most samples kept of each kind (the oldest are dropped beyond it).
+const MAX_SAMPLES: usize = 1 << 20;
+
+impl TrackerStats {
+    fn record(&self, seconds: f64, replanned: bool) {
+        let mut s = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        let v = if replanned { &mut s.replanned_s } else { &mut s.examined_s };
+        if v.len() >= MAX_SAMPLES {
+            v.clear();
+        }
+        v.push(seconds as f32);
+    }
+
+    /// `(examined, replanned)` latencies in seconds recorded so far, and clears them.
+    pub fn take(&self) -> (Vec<f32>, Vec<f32>) {
+        let mut s = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        (std::mem::take(&mut s.examined_s), std::mem::take(&mut s.replanned_s))
+    }
+
+    /// Triggers coalesced with an identical one already queued.
+    pub fn coalesced(&self) -> u64 {
+        self.inner.lock().unwrap_or_else(|p| p.into_inner()).dropped
     }
 }
 
@@ -379,9 +484,10 @@ pub fn spawn(
     world: Arc<World>,
     params: ReplanParams,
     queue: usize,
+    stats: Arc<TrackerStats>,
     mut publish: impl FnMut(Replan) + Send + 'static,
 ) -> std::io::Result<(TrackerHandle, std::thread::JoinHandle<()>)> {
-    let (tx, mut rx) = tokio::sync::mpsc::channel::<Trigger>(queue.max(1));
+    let (tx, mut rx) = tokio::sync::mpsc::channel::<(Trigger, Instant)>(queue.max(1));
     let thread = std::thread::Builder::new()
         .name("nomopp-tracker".into())
         .spawn(move || {
@@ -390,11 +496,13 @@ pub fn spawn(
                 // Coalesce a burst: identical triggers queued behind each other are handled once.
                 let mut batch = vec![first];
                 while let Ok(t) = rx.try_recv() {
-                    if !batch.contains(&t) {
+                    if batch.iter().any(|(b, _)| *b == t.0) {
+                        stats.inner.lock().unwrap_or_else(|p| p.into_inner()).dropped += 1;
+                    } else {
                         batch.push(t);
                     }
                 }
-                for t in &batch {
+                for (t, arrived) in &batch {
                     let replans = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| tracker.handle(&world, t))) {
                         Ok(r) => r,
                         Err(_) => {
@@ -403,10 +511,12 @@ pub fn spawn(
                             Vec::new()
                         }
                     };
+                    let replanned = !replans.is_empty();
                     for r in replans {
                         tracing::info!(robot_id = %r.robot_id, revision = r.revision, action = ?r.action, kind = %r.reason.kind, "replan");
                         publish(r);
                     }
+                    stats.record(arrived.elapsed().as_secs_f64(), replanned);
                 }
             }
         })?;
@@ -462,7 +572,7 @@ mod tests {
         assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
         let far = Obstacle { x: 10.0, y: 10.0, radius: 0.3, vx: 1.0, vy: 0.0, stamp: 0.0 };
         world.put_obstacle("floor", "o1", far).unwrap();
-        assert!(t.handle(&world, &Trigger::Obstacle("floor".into())).is_empty());
+        assert!(t.handle(&world, &Trigger::Obstacle("floor".into(), "o1".into())).is_empty());
     }
 
     #[test]
@@ -472,7 +582,7 @@ mod tests {
         let mut t = Tracker::new(ReplanParams::default());
         world.put_robot_state("r1", state(2.0, 0.0)).unwrap();
         world.put_obstacle("floor", "box", Obstacle { x: 9.0, y: 6.0, radius: 0.5, vx: 0.0, vy: 0.0, stamp: 0.0 }).unwrap();
-        let out = t.handle(&world, &Trigger::Obstacle("floor".into()));
+        let out = t.handle(&world, &Trigger::Obstacle("floor".into(), "box".into()));
         assert_eq!(out.len(), 1);
         let r = &out[0];
         assert_eq!((r.robot_id.as_str(), r.plan_id.as_str(), r.revision), ("r1", "p1", 1));
@@ -562,15 +672,18 @@ mod tests {
         world.put_robot_state("r1", st(0.0)).unwrap();
         world.put_obstacle("corridor", "box", Obstacle { x: 10.0, y: 2.0, radius: 0.4, vx: 0.0, vy: 0.0, stamp: 0.0 }).unwrap();
         let mut t = Tracker::new(ReplanParams::default());
-        let out = t.handle(&world, &Trigger::Obstacle("corridor".into()));
+        let out = t.handle(&world, &Trigger::Obstacle("corridor".into(), "box".into()));
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].action, ReplanAction::Stop);
         // Still blocked: quiet.
         world.put_robot_state("r1", st(0.1)).unwrap();
         assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
-        // The box is taken away: resume.
+        // The box is taken away: resume at the robot's next state (a stopped robot is
+        // re-decided on its own states, not on every other update).
         world.remove_obstacle("corridor", "box");
-        let out = t.handle(&world, &Trigger::Obstacle("corridor".into()));
+        assert!(t.handle(&world, &Trigger::Obstacle("corridor".into(), "box".into())).is_empty());
+        world.put_robot_state("r1", st(0.2)).unwrap();
+        let out = t.handle(&world, &Trigger::RobotState("r1".into()));
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].action, ReplanAction::Follow);
         assert_eq!(out[0].reason.kind, "resume");

@@ -12,7 +12,7 @@
 //! ([`World::changes`]): a watcher wakes once per burst of changes and reads the latest state.
 //! Every change is also handed, as a [`Trigger`] naming what changed, to the tracker of
 //! local replanning once one is attached ([`World::attach_tracker`]).
-use super::tracker::{TrackerHandle, Trigger};
+use super::tracker::{TrackerHandle, TrackerStats, Trigger};
 use crate::collision::Env;
 use crate::grid::OccupancyGrid;
 use nomopp_proto::msg::{Obstacle, PlannerKind, Pose, RobotParams, RobotState};
@@ -132,6 +132,8 @@ pub struct World {
     changes: tokio::sync::watch::Sender<u64>,
     /// Where changes go for local replanning, once the service has started its tracker.
     tracker: Mutex<Option<TrackerHandle>>,
+    /// The tracker's latency figures.
+    tracker_stats: Arc<TrackerStats>,
 }
 
 /// A ticket for a map payload that arrived: taken in arrival order (before the slow decode),
@@ -152,6 +154,7 @@ impl World {
             state: Mutex::new(State::default()),
             changes: tokio::sync::watch::channel(0).0,
             tracker: Mutex::new(None),
+            tracker_stats: Arc::new(TrackerStats::default()),
         }
     }
 
@@ -177,6 +180,11 @@ impl World {
     /// Hands every later change to a running tracker (local replanning).
     pub fn attach_tracker(&self, handle: TrackerHandle) {
         *self.tracker.lock().unwrap_or_else(|p| p.into_inner()) = Some(handle);
+    }
+
+    /// The tracker's latency figures (update arrival to Replan published).
+    pub fn tracker_stats(&self) -> Arc<TrackerStats> {
+        self.tracker_stats.clone()
     }
 
     /// Lets go of the tracker (its thread ends once nothing else holds its handle).
@@ -287,7 +295,7 @@ impl World {
         }
         s.obstacles.entry(map_id.to_string()).or_default().insert(obstacle_id.to_string(), o);
         drop(s);
-        self.changed(Trigger::Obstacle(map_id.to_string()));
+        self.changed(Trigger::Obstacle(map_id.to_string(), obstacle_id.to_string()));
         Ok(())
     }
 
@@ -301,7 +309,7 @@ impl World {
         }
         drop(s);
         if removed {
-            self.changed(Trigger::Obstacle(map_id.to_string()));
+            self.changed(Trigger::Obstacle(map_id.to_string(), obstacle_id.to_string()));
         }
         removed
     }

@@ -1,0 +1,157 @@
+//! Local replanning under load (issue 4's figures), over zenoh on loopback, in one process:
+//! the planner service and a client that plays 20 tracked robots and 50 moving obstacles on
+//! the warehouse world, each publishing at a fixed rate in wall time.
+//!
+//! Reported: trigger-to-Replan latency (an update's arrival in the service's world to the
+//! Replan's publication) p50 / p99, the same for every examined update, Replans per second,
+//! and how the p99 moves as the obstacles' update rate rises.
+//!
+//! `cargo bench -p planner-service --bench replan_latency`
+use nomopp_proto::keys;
+use nomopp_proto::msg::{Obstacle, PlanRequest, PlanResponse, PlannerKind, Pose, RobotParams, RobotState};
+use planner_service::grid::generate;
+use planner_service::predict::point_at_arc_length;
+use planner_service::service::{self, map_publisher::MapPublisher, Settings, World};
+use rand::{Rng, SeedableRng};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use zenoh::bytes::Encoding;
+
+fn config(listen: Option<u16>, connect: Option<u16>) -> zenoh::Config {
+    let mut c = zenoh::Config::default();
+    c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    c.insert_json5("listen/endpoints", &listen.map_or("[]".into(), |p| format!(r#"["tcp/127.0.0.1:{p}"]"#))).unwrap();
+    if let Some(p) = connect {
+        c.insert_json5("connect/endpoints", &format!(r#"["tcp/127.0.0.1:{p}"]"#)).unwrap();
+    }
+    c
+}
+
+fn pct(v: &mut [f32], p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f32::total_cmp);
+    v[((v.len() - 1) as f64 * p).round() as usize] as f64 * 1e3
+}
+
+async fn plan(session: &zenoh::Session, prefix: &str, robot: &str, req: &PlanRequest) -> Option<PlanResponse> {
+    let body = serde_json::to_vec(req).ok()?;
+    let replies = session.get(keys::plan(prefix, robot)).payload(body).encoding(Encoding::APPLICATION_JSON).timeout(Duration::from_secs(10)).await.ok()?;
+    let reply = replies.recv_async().await.ok()?;
+    let sample = reply.result().ok()?;
+    serde_json::from_slice(&sample.payload().to_bytes()).ok()
+}
+
+#[tokio::main(flavor = "multi_thread")]
+async fn main() {
+    let port = std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).map(|a| a.port()).unwrap();
+    let settings = Settings { prefix: "nomopp_bench_replan".into(), instance: "bench".into(), ..Settings::default() };
+    let prefix = settings.prefix.clone();
+    let world = Arc::new(World::new(settings.limits));
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let server = tokio::spawn(service::run_with_world(config(Some(port), None), settings, world.clone(), async {
+        let _ = stop_rx.await;
+    }));
+    let session = zenoh::open(config(None, Some(port))).await.unwrap();
+    let w = generate::warehouse(1);
+    let _map = MapPublisher::declare(&session, &prefix, "wh", &w.grid.to_map()).await.unwrap();
+    while world.map_version("wh").is_none() {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    // 20 robots on free start/goal pairs at least 20 m apart.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let env = planner_service::collision::Env::new(Arc::new(w.grid.clone()), false);
+    let (ox, oy) = w.grid.origin();
+    let (fx, fy) = w.grid.far_corner();
+    let free_pose = |rng: &mut rand_chacha::ChaCha8Rng| loop {
+        let (x, y) = (ox + 1.0 + rng.random::<f64>() * (fx - ox - 2.0), oy + 1.0 + rng.random::<f64>() * (fy - oy - 2.0));
+        if env.disc_free(x, y, 1.2) {
+            return Pose::new(x, y, (rng.random::<f64>() * 2.0 - 1.0) * std::f64::consts::PI);
+        }
+    };
+    let mut robots: Vec<(String, PlanResponse)> = Vec::new();
+    let mut tries = 0;
+    while robots.len() < 20 && tries < 200 {
+        tries += 1;
+        let (s, g) = (free_pose(&mut rng), free_pose(&mut rng));
+        if (s.x - g.x).hypot(s.y - g.y) < 20.0 {
+            continue;
+        }
+        let id = format!("r{:02}", robots.len());
+        let req = PlanRequest {
+            map_id: "wh".into(),
+            start: s,
+            goal: g,
+            planner: PlannerKind::HybridAstar,
+            robot: RobotParams { radius: Some(0.3), min_turning_radius: Some(1.0), speed: Some(1.0), ..RobotParams::default() },
+            time_limit_s: Some(2.0),
+            track: true,
+            allow_unknown: false,
+            seed: None,
+        };
+        if let Some(p) = plan(&session, &prefix, &id, &req).await {
+            robots.push((id, p));
+        }
+    }
+    println!("robots tracked: {} (of {tries} tries)", robots.len());
+    let obstacles: Vec<(f64, f64, f64, f64)> = (0..50)
+        .map(|_| {
+            let p = free_pose(&mut rng);
+            let a = rng.random::<f64>() * std::f64::consts::TAU;
+            (p.x, p.y, 0.5 * a.cos(), 0.5 * a.sin())
+        })
+        .collect();
+    println!("{:>12} {:>10} {:>10} {:>9} {:>9} {:>10} {:>10} {:>9}", "obstacle Hz", "updates/s", "replans/s", "rp p50 ms", "rp p99 ms", "all p50 ms", "all p99 ms", "coalesced");
+    for rate_hz in [10.0, 20.0, 50.0, 100.0] {
+        let _ = world.tracker_stats().take();
+        let run_s = 5.0;
+        let t_start = Instant::now();
+        let mut tick = 0u64;
+        let mut sent = 0u64;
+        let robot_period = 0.1;
+        let mut next_robot = 0.0;
+        while t_start.elapsed().as_secs_f64() < run_s {
+            let t = tick as f64 / rate_hz;
+            // Obstacles at rate_hz, robots at 10 Hz; stamps are world time = t.
+            for (i, (x, y, vx, vy)) in obstacles.iter().enumerate() {
+                let o = Obstacle { x: x + vx * (t % 20.0), y: y + vy * (t % 20.0), radius: 0.3, vx: *vx, vy: *vy, stamp: t };
+                let _ = session.put(keys::obstacle(&prefix, "wh", &format!("o{i}")), serde_json::to_vec(&o).unwrap()).encoding(Encoding::APPLICATION_JSON).await;
+                sent += 1;
+            }
+            if t >= next_robot {
+                next_robot += robot_period;
+                for (id, p) in &robots {
+                    let (x, y, i) = point_at_arc_length(&p.path, (t % 30.0) * 1.0);
+                    let st = RobotState { map_id: "wh".into(), pose: Pose::new(x, y, p.path[i].theta), speed: 1.0, stamp: t, plan_id: Some(p.plan_id.clone()) };
+                    let _ = session.put(keys::robot_state(&prefix, id), serde_json::to_vec(&st).unwrap()).encoding(Encoding::APPLICATION_JSON).await;
+                    sent += 1;
+                }
+            }
+            tick += 1;
+            let due = t_start + Duration::from_secs_f64(tick as f64 / rate_hz);
+            tokio::time::sleep_until(due.into()).await;
+        }
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let stats = world.tracker_stats();
+        let (mut all, mut rp) = stats.take();
+        let examined = all.len() + rp.len();
+        let replans = rp.len();
+        let mut both: Vec<f32> = all.iter().chain(rp.iter()).copied().collect();
+        println!(
+            "{:>12.0} {:>10.0} {:>10.1} {:>9.3} {:>9.3} {:>10.3} {:>10.3} {:>9}",
+            rate_hz,
+            sent as f64 / run_s,
+            replans as f64 / run_s,
+            pct(&mut rp, 0.5),
+            pct(&mut rp, 0.99),
+            pct(&mut both, 0.5),
+            pct(&mut both, 0.99),
+            stats.coalesced()
+        );
+        let _ = (&mut all, examined);
+    }
+    let _ = session.close().await;
+    let _ = stop_tx.send(());
+    let _ = tokio::time::timeout(Duration::from_secs(10), server).await;
+}
