@@ -16,6 +16,9 @@
 //!    simulated time, which is the honest price of a slow replanner.
 //! 4. The run ends when every robot is home or has failed, or at `time_limit_s` (a timeout).
 //!    Obstacles are deleted from the planner's world (`delete` on their keys) at the end.
+//!    Runs follow each other on one monotonic world clock (stamps = run start + simulated
+//!    time, the next run 10 s after the last): a clock that went back to 0 each run would
+//!    leave the planner holding waits until a time of an earlier run.
 //!
 //! # Robustness
 //! - Planner gone (its liveliness token deleted): every driving robot brakes to a stop at
@@ -261,6 +264,10 @@ pub struct Sim {
     replans: Subscriber<FifoChannelHandler<Sample>>,
     alive_sub: Subscriber<FifoChannelHandler<Sample>>,
     alive: Alive,
+    /// World-clock time at which the current run's simulated time 0 falls: runs follow each
+    /// other on one monotonic world clock (stamps never go back, so the planner's holds and
+    /// predictions stay valid across runs), while each run reports its own times from 0.
+    epoch: f64,
 }
 
 impl Sim {
@@ -279,7 +286,7 @@ impl Sim {
             .await
             .map_err(zerr)?;
         let map = MapPublisher::declare(&session, p, &scenario.map_id, &scenario.grid.to_map()).await.map_err(zerr)?;
-        Ok(Sim { session, scenario, opts, _map: map, replans, alive_sub, alive: Alive::default() })
+        Ok(Sim { session, scenario, opts, _map: map, replans, alive_sub, alive: Alive::default(), epoch: 0.0 })
     }
 
     fn drain_alive(&mut self) -> bool {
@@ -580,7 +587,7 @@ impl Sim {
                         map_id: sc.map_id.clone(),
                         pose: r.car.pose,
                         speed: r.car.speed,
-                        stamp: t,
+                        stamp: self.epoch + t,
                         plan_id: r.follower.as_ref().map(|f| f.plan_id.clone()),
                     };
                     r.trace.travelled.push((r.car.pose.x, r.car.pose.y));
@@ -593,7 +600,7 @@ impl Sim {
                         o.track.push(o.pos);
                     }
                     published.insert(k);
-                    self.put_json(&keys::obstacle(&self.opts.prefix, &sc.map_id, &o.id), &o.message(t)).await;
+                    self.put_json(&keys::obstacle(&self.opts.prefix, &sc.map_id, &o.id), &o.message(self.epoch + t)).await;
                 }
             }
 
@@ -619,7 +626,8 @@ impl Sim {
             }
         }
 
-        // 3. Clean up: withdraw the obstacles.
+        // 3. Clean up: withdraw the obstacles; the next run starts 10 s later on the world clock.
+        self.epoch += t + 10.0;
         for k in published {
             let key = keys::obstacle(&self.opts.prefix, &sc.map_id, &obstacles[k].id);
             if let Err(e) = self.session.delete(&key).await {
