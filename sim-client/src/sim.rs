@@ -480,6 +480,15 @@ impl Sim {
                 );
                 match f.apply(&rp, &r.car.pose, t) {
                     Applied::Followed => {
+                        if tracing::enabled!(tracing::Level::DEBUG) {
+                            let p = f.path();
+                            let clear = p.iter().map(|q| clearance(&grid, q.x, q.y, 1.0) - r.params.radius_m).fold(f64::INFINITY, f64::min);
+                            let kink = p
+                                .windows(2)
+                                .map(|w| nomopp_proto::validate::wrap_angle(w[1].theta - w[0].theta).abs())
+                                .fold(0.0, f64::max);
+                            tracing::debug!(robot = %rp.robot_id, t, min_clearance_m = clear, max_heading_step_rad = kink, "followed path");
+                        }
                         r.outcome.replans += 1;
                         r.outcome.replanning_time_s += extra_time;
                         r.trace.later_paths.push(f.path().to_vec());
