@@ -473,7 +473,9 @@ impl Sim {
                     continue;
                 }
                 let Some(f) = r.follower.as_mut() else { continue };
+                let same_path = rp.path.as_slice() == f.path();
                 tracing::debug!(
+                    same_path,
                     robot = %rp.robot_id, t, action = ?rp.action, revision = rp.revision, from = rp.from_index,
                     rejoin = rp.rejoin_index, subpath = rp.subpath.len(), path = rp.path.len(),
                     first = ?rp.path.first(), pose = ?r.car.pose, "replan"
