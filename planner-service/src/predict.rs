@@ -13,6 +13,13 @@
 //! straight motions) generalised to discs with radii and to paths with many segments.
 use crate::geom::Pose;
 
+/// `sqrt(dx^2 + dy^2)`: libm's `hypot` guards against overflow we cannot meet here and
+/// was a quarter of the tracker's time in the latency bench.
+#[inline]
+fn norm(dx: f64, dy: f64) -> f64 {
+    (dx * dx + dy * dy).sqrt()
+}
+
 /// A disc moving piecewise linearly in time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trajectory {
@@ -77,7 +84,7 @@ impl Trajectory {
             let mut t = t0;
             let (mut px, mut py) = (x0, y0);
             for p in &path[i0 + 1..] {
-                let d = (p.x - px).hypot(p.y - py);
+                let d = norm(p.x - px, p.y - py);
                 if d <= 1e-12 {
                     continue;
                 }
@@ -187,7 +194,7 @@ pub fn first_contact(a: &Trajectory, b: &Trajectory, t_from: f64, t_to: f64) -> 
     // A zero-length window: check the instant itself.
     if t_from == t_to {
         let (pa, pb) = (a.position(t_from), b.position(t_from));
-        if (pa.0 - pb.0).hypot(pa.1 - pb.1) <= r {
+        if norm(pa.0 - pb.0, pa.1 - pb.1) <= r {
             return Some(Contact { t: t_from, a: pa, b: pb });
         }
     }
@@ -200,7 +207,7 @@ pub fn point_at_arc_length(path: &[Pose], s: f64) -> (f64, f64, usize) {
     let mut left = s.max(0.0);
     for i in 0..path.len().saturating_sub(1) {
         let (p, q) = (path[i], path[i + 1]);
-        let d = (q.x - p.x).hypot(q.y - p.y);
+        let d = norm(q.x - p.x, q.y - p.y);
         if left <= d {
             let w = if d > 0.0 { left / d } else { 0.0 };
             return (p.x + w * (q.x - p.x), p.y + w * (q.y - p.y), i);
@@ -216,23 +223,28 @@ pub fn point_at_arc_length(path: &[Pose], s: f64) -> (f64, f64, usize) {
 pub fn project_onto_path(path: &[Pose], x: f64, y: f64, from_index: usize) -> (f64, usize, f64) {
     let mut s_before = 0.0;
     for i in 0..from_index.min(path.len().saturating_sub(1)) {
-        s_before += (path[i + 1].x - path[i].x).hypot(path[i + 1].y - path[i].y);
+        s_before += norm(path[i + 1].x - path[i].x, path[i + 1].y - path[i].y);
     }
     let mut best = (s_before, from_index.min(path.len().saturating_sub(1)), f64::INFINITY);
     let mut s = s_before;
     for i in from_index..path.len().saturating_sub(1) {
+        // A match on the path, and 5 m of path past it without a better one: done (a robot
+        // reports its state many times a second, so it is never far past `from_index`).
+        if best.2 < 0.5 && s > best.0 + 5.0 {
+            break;
+        }
         let (p, q) = (path[i], path[i + 1]);
         let (ux, uy) = (q.x - p.x, q.y - p.y);
         let l2 = ux * ux + uy * uy;
         let t = if l2 > 0.0 { (((x - p.x) * ux + (y - p.y) * uy) / l2).clamp(0.0, 1.0) } else { 0.0 };
-        let d = (x - (p.x + t * ux)).hypot(y - (p.y + t * uy));
+        let d = norm(x - (p.x + t * ux), y - (p.y + t * uy));
         if d < best.2 {
             best = (s + t * l2.sqrt(), i, d);
         }
         s += l2.sqrt();
     }
     if path.len() == 1 {
-        best.2 = (x - path[0].x).hypot(y - path[0].y);
+        best.2 = norm(x - path[0].x, y - path[0].y);
     }
     best
 }

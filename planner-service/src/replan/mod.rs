@@ -259,7 +259,7 @@ fn index_at_or_after(path: &[Pose], s: f64) -> usize {
         if acc >= s {
             return i;
         }
-        acc += (path[i + 1].x - path[i].x).hypot(path[i + 1].y - path[i].y);
+        acc += ((path[i + 1].x - path[i].x).powi(2) + (path[i + 1].y - path[i].y).powi(2)).sqrt();
     }
     path.len().saturating_sub(1)
 }
@@ -311,7 +311,7 @@ fn try_repair(
         }
         let mut s_from = 0.0;
         for i in 0..from_index {
-            s_from += (path[i + 1].x - path[i].x).hypot(path[i + 1].y - path[i].y);
+            s_from += ((path[i + 1].x - path[i].x).powi(2) + (path[i + 1].y - path[i].y).powi(2)).sqrt();
         }
         let problem = RepairProblem {
             from: path[from_index],

@@ -35,6 +35,9 @@ use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Instant;
 
+/// World seconds between re-decisions of a stopped robot (each one a sub-path search).
+const STOP_RECHECK_S: f64 = 0.5;
+
 /// What woke the tracker.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Trigger {
@@ -53,8 +56,8 @@ enum Hold {
     None,
     /// Waiting until this world time.
     Waiting(f64),
-    /// Stopped until the world changes enough.
-    Stopped,
+    /// Stopped until the way clears; last re-decided at this world time.
+    Stopped(f64),
 }
 
 #[derive(Debug, Clone)]
@@ -137,12 +140,9 @@ impl Tracker {
         }
     }
 
-    /// Robots whose watch is on `map_id`, sorted by id.
+    /// Robots with a tracked plan on `map_id`, sorted by id.
     fn robots_on(&self, world: &World, map_id: &str) -> Vec<String> {
-        let mut ids: Vec<String> =
-            world.tracked_plans().into_iter().filter(|p| p.map_id == map_id).map(|p| p.robot_id).collect();
-        ids.sort();
-        ids
+        world.tracked_robots_on(map_id)
     }
 
     /// Handles one trigger; returns the Replans to publish, in order.
@@ -183,21 +183,25 @@ impl Tracker {
     /// The movers robot `id` must keep clear of: obstacles on its map, and the tracked robots
     /// it yields to, predicted along their plans.
     fn movers_for(&self, world: &World, id: &str, map_id: &str, until: f64, focus: Option<Focus<'_>>) -> Vec<Mover> {
-        let mut movers: Vec<Mover> = world
-            .obstacles(map_id)
+        let obstacles = match focus {
+            Some(Focus::Obstacle(f)) => world.obstacle(map_id, f).map(|o| vec![(f.to_string(), o)]).unwrap_or_default(),
+            Some(Focus::Robot(_)) => Vec::new(),
+            None => world.obstacles(map_id),
+        };
+        let mut movers: Vec<Mover> = obstacles
             .into_iter()
-            .filter(|(oid, _)| match focus {
-                Some(Focus::Obstacle(f)) => oid == f,
-                Some(Focus::Robot(_)) => false,
-                None => true,
-            })
             .map(|(oid, o)| Mover {
                 id: oid,
                 trajectory: Trajectory::linear(o.x, o.y, o.vx, o.vy, o.stamp, o.radius),
                 needs_sensing: true,
             })
             .collect();
-        for plan in world.tracked_plans() {
+        let others = match focus {
+            Some(Focus::Obstacle(_)) => Vec::new(),
+            Some(Focus::Robot(f)) => world.tracked_plan(f).into_iter().collect(),
+            None => world.tracked_plans(),
+        };
+        for plan in others {
             let other = &plan.robot_id;
             if other.as_str() >= id || plan.map_id != map_id {
                 continue;
@@ -275,6 +279,12 @@ impl Tracker {
             }
         }
         let movers = self.movers_for(world, id, &watch.map_id, until, None);
+        // A stopped robot is re-decided at most every `STOP_RECHECK_S` of world time.
+        if let Hold::Stopped(last) = watch.hold {
+            if state.stamp - last < STOP_RECHECK_S {
+                return None;
+            }
+        }
         // Mid-wait, the wait stands while standing still stays safe until it ends (one
         // contact test per mover); only then, or when the wait is over, is it re-decided.
         if let Hold::Waiting(t_end) = watch.hold {
@@ -287,13 +297,13 @@ impl Tracker {
         }
         let decision = decide(env, &watched, &movers, &self.params, &self.repair);
         let replan = match (&decision, watch.hold) {
-            (Decision::Clear, Hold::Stopped) => {
+            (Decision::Clear, Hold::Stopped(_)) => {
                 // The world changed and the way is clear again: resume the same path.
                 Some(self.emit(id, ReplanAction::Follow, reason("resume", None), progress, progress, vec![watch.path[progress]], (*watch.path).clone(), None))
             }
             (Decision::Clear, _) => None,
             (Decision::Wait { wait_s, .. }, Hold::Waiting(until)) if state.stamp + wait_s <= until + 1e-6 => None,
-            (Decision::Stop { .. }, Hold::Stopped) => None,
+            (Decision::Stop { .. }, Hold::Stopped(_)) => None,
             (Decision::Follow { conflict, from_index, rejoin_index, subpath, path }, _) => Some(self.emit(
                 id,
                 ReplanAction::Follow,
@@ -330,7 +340,7 @@ impl Tracker {
             w.clear = matches!(decision, Decision::Clear | Decision::Follow { .. });
             w.examined = true;
             match &decision {
-                Decision::Clear if matches!(w.hold, Hold::Stopped) => w.hold = Hold::None,
+                Decision::Clear if matches!(w.hold, Hold::Stopped(_)) => w.hold = Hold::None,
                 Decision::Clear => {
                     if let Hold::Waiting(until) = w.hold {
                         if state.stamp >= until {
@@ -339,7 +349,7 @@ impl Tracker {
                     }
                 }
                 Decision::Wait { wait_s, .. } => w.hold = Hold::Waiting(state.stamp + wait_s),
-                Decision::Stop { .. } => w.hold = Hold::Stopped,
+                Decision::Stop { .. } => w.hold = Hold::Stopped(state.stamp),
                 Decision::Follow { path, .. } => {
                     w.path = Arc::new(path.clone());
                     w.hold = Hold::None;
@@ -368,7 +378,7 @@ impl Tracker {
             }
             Err(_) => {
                 if let Some(w) = self.watches.get_mut(id) {
-                    w.hold = Hold::Stopped;
+                    w.hold = Hold::Stopped(f64::NEG_INFINITY);
                 }
                 self.emit(id, ReplanAction::Stop, reason("blocked", None), from_index, from_index, vec![start], (*watch.path).clone(), None)
             }
@@ -503,6 +513,7 @@ pub fn spawn(
                     }
                 }
                 for (t, arrived) in &batch {
+                    let t_examine = Instant::now();
                     let replans = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| tracker.handle(&world, t))) {
                         Ok(r) => r,
                         Err(_) => {
@@ -512,6 +523,10 @@ pub fn spawn(
                         }
                     };
                     let replanned = !replans.is_empty();
+                    let took = t_examine.elapsed();
+                    if took.as_secs_f64() > 0.002 {
+                        tracing::debug!(trigger = ?t, took_ms = took.as_secs_f64() * 1e3, replans = replans.len(), "slow examination");
+                    }
                     for r in replans {
                         tracing::info!(robot_id = %r.robot_id, revision = r.revision, action = ?r.action, kind = %r.reason.kind, "replan");
                         publish(r);
@@ -678,11 +693,11 @@ mod tests {
         // Still blocked: quiet.
         world.put_robot_state("r1", st(0.1)).unwrap();
         assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
-        // The box is taken away: resume at the robot's next state (a stopped robot is
-        // re-decided on its own states, not on every other update).
+        // The box is taken away: resume at the robot's next state once STOP_RECHECK_S has
+        // passed (a stopped robot is re-decided on its own states, not on every update).
         world.remove_obstacle("corridor", "box");
         assert!(t.handle(&world, &Trigger::Obstacle("corridor".into(), "box".into())).is_empty());
-        world.put_robot_state("r1", st(0.2)).unwrap();
+        world.put_robot_state("r1", st(0.6)).unwrap();
         let out = t.handle(&world, &Trigger::RobotState("r1".into()));
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].action, ReplanAction::Follow);

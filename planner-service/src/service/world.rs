@@ -323,6 +323,11 @@ impl World {
         v
     }
 
+    /// One obstacle of a map.
+    pub fn obstacle(&self, map_id: &str, obstacle_id: &str) -> Option<Obstacle> {
+        self.lock().obstacles.get(map_id).and_then(|m| m.get(obstacle_id)).copied()
+    }
+
     // ----- robots -----
 
     /// Stores a robot state; an older `stamp` is ignored.
@@ -390,6 +395,14 @@ impl World {
         let s = self.lock();
         let mut v: Vec<TrackedPlan> = s.tracked.values().cloned().collect();
         v.sort_by(|a, b| a.robot_id.cmp(&b.robot_id));
+        v
+    }
+
+    /// Ids of the robots with a tracked plan on `map_id`, sorted.
+    pub fn tracked_robots_on(&self, map_id: &str) -> Vec<String> {
+        let s = self.lock();
+        let mut v: Vec<String> = s.tracked.values().filter(|p| p.map_id == map_id).map(|p| p.robot_id.clone()).collect();
+        v.sort();
         v
     }
 
