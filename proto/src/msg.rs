@@ -290,6 +290,9 @@ pub struct Replan {
     /// Seconds to wait, with `wait`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wait_s: Option<f64>,
+    /// nomopp extension: wall time the service spent deciding this Replan, seconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planning_time_s: Option<f64>,
 }
 
 #[cfg(test)]

@@ -127,6 +127,9 @@ pub async fn run(args: RunArgs) -> anyhow::Result<bool> {
         println!("run {} (seed {}) failed: {}", r.run, r.seed, r.failure.as_deref().unwrap_or("?"));
     }
     if let Some(path) = &args.report {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+        }
         std::fs::write(path, serde_json::to_string_pretty(&report)?)
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         println!("report written to {}", path.display());

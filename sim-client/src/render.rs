@@ -164,6 +164,9 @@ pub fn write(path: &Path, grid: &OccupancyGrid, trace: &RunTrace, title: &str) -
     let text = svg(grid, trace, title);
     let name = path.display().to_string();
     let is_png = path.extension().and_then(|e| e.to_str()).map(|e| e.eq_ignore_ascii_case("png")).unwrap_or(false);
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|source| RenderError::Io { path: name.clone(), source })?;
+    }
     if !is_png {
         return std::fs::write(path, text).map_err(|source| RenderError::Io { path: name, source });
     }

@@ -433,6 +433,7 @@ mod tests {
             subpath: vec![],
             path: vec![],
             wait_s: None,
+            planning_time_s: None,
         }
     }
 

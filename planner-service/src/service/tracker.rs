@@ -295,7 +295,9 @@ impl Tracker {
                 }
             }
         }
+        let t_decide = Instant::now();
         let decision = decide(env, &watched, &movers, &self.params, &self.repair);
+        let decide_s = t_decide.elapsed().as_secs_f64();
         let replan = match (&decision, watch.hold) {
             (Decision::Clear, Hold::Stopped(_)) => {
                 // The world changed and the way is clear again: resume the same path.
@@ -335,6 +337,7 @@ impl Tracker {
                 None,
             )),
         };
+        let replan = replan.map(|r| Replan { planning_time_s: Some(decide_s), ..r });
         if let Some(w) = self.watches.get_mut(id) {
             // A followed detour was checked clear of every mover.
             w.clear = matches!(decision, Decision::Clear | Decision::Follow { .. });
@@ -416,6 +419,7 @@ impl Tracker {
             subpath,
             path,
             wait_s,
+            planning_time_s: None,
         }
     }
 }
