@@ -401,6 +401,19 @@ async fn a_late_joining_service_gets_maps_from_their_publishers() {
             q.reply(q.key_expr().clone(), body.clone()).encoding(Encoding::APPLICATION_JSON).await.unwrap();
         }
     });
+    // Declarations travel asynchronously: wait until the queryable is reachable through the
+    // service (the client only talks to the service, which brokers for it), so that the
+    // service's own fetch on a miss can reach it too.
+    within("quiet queryable reachable", async {
+        loop {
+            let replies = h.client.get(keys::map(h.prefix(), "quiet")).timeout(Duration::from_secs(1)).await.unwrap();
+            if replies.recv_async().await.is_ok() {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
     let resp = h.plan("r1", &request("quiet", "astar", (1.0, 1.0, 0.0), (9.0, 1.0, 0.0))).await.expect("fetched on miss");
     check_astar(&map, &resp, (1.0, 1.0, 0.0), (9.0, 1.0, 0.0)).unwrap();
     answer.abort();
