@@ -35,17 +35,9 @@ fn diag() -> u64 {
     (std::f64::consts::SQRT_2 * ONE as f64).round() as u64
 }
 
-fn benchmark_dir() -> PathBuf {
-    if let Some(d) = std::env::var_os("NOMOPP_MOVINGAI_DIR") {
-        return PathBuf::from(d);
-    }
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let vendored = manifest.join("../bench/movingai");
-    if vendored.is_dir() {
-        return vendored;
-    }
-    manifest.join("../../shared/benchmarks/movingai")
-}
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::benchmark_dir;
 
 /// One map with all its scenario rows (from every .scen file naming it).
 struct Case {

@@ -10,20 +10,8 @@ use planner_service::grid::load::{
 use planner_service::grid::{GridError, OccupancyGrid};
 use std::path::{Path, PathBuf};
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn benchmark_dir() -> PathBuf {
-    if let Some(d) = std::env::var_os("NOMOPP_MOVINGAI_DIR") {
-        return PathBuf::from(d);
-    }
-    let vendored = repo().join("bench/movingai");
-    if vendored.is_dir() {
-        return vendored;
-    }
-    repo().join("../shared/benchmarks/movingai")
-}
+mod common;
+use common::{benchmark_dir, repo};
 
 /// A fresh scratch folder for one test.
 fn scratch(name: &str) -> PathBuf {

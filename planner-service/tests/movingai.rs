@@ -19,17 +19,8 @@ use planner_service::search::{Budget, Planner, Problem, RobotModel};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-fn benchmark_dir() -> PathBuf {
-    if let Some(d) = std::env::var_os("NOMOPP_MOVINGAI_DIR") {
-        return PathBuf::from(d);
-    }
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let vendored = manifest.join("../bench/movingai");
-    if vendored.is_dir() {
-        return vendored;
-    }
-    manifest.join("../../shared/benchmarks/movingai")
-}
+mod common;
+use common::benchmark_dir;
 
 /// Half a unit of the last printed digit of `text` (a decimal number).
 fn print_precision(text: &str) -> f64 {

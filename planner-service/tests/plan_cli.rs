@@ -6,22 +6,10 @@ use planner_service::geom::Pose;
 use planner_service::grid::load::load_map;
 use planner_service::path_check::{check_path, PathContract};
 use nomopp_proto::msg::{PlanResponse, PlannerKind};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn benchmark_dir() -> PathBuf {
-    if let Some(d) = std::env::var_os("NOMOPP_MOVINGAI_DIR") {
-        return PathBuf::from(d);
-    }
-    let vendored = repo().join("bench/movingai");
-    if vendored.is_dir() {
-        return vendored;
-    }
-    repo().join("../shared/benchmarks/movingai")
-}
+mod common;
+use common::{benchmark_dir, repo};
 
 fn demo(name: &str) -> String {
     repo().join("maps").join(name).display().to_string()

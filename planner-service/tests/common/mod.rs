@@ -1,0 +1,21 @@
+//! Where the tests and benches of this crate find their data (shared by each of them).
+#![allow(dead_code)]
+use std::path::{Path, PathBuf};
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The Moving AI benchmark folder: `$NOMOPP_MOVINGAI_DIR` if set, else the copy vendored in
+/// the repository (`bench/movingai`), else `shared/benchmarks/movingai` beside the repository.
+pub fn benchmark_dir() -> PathBuf {
+    if let Some(d) = std::env::var_os("NOMOPP_MOVINGAI_DIR") {
+        return PathBuf::from(d);
+    }
+    let vendored = repo().join("bench/movingai");
+    if vendored.is_dir() {
+        return vendored;
+    }
+    repo().join("../shared/benchmarks/movingai")
+}
