@@ -117,6 +117,20 @@ impl Trajectory {
         (a.1 + w * (b.1 - a.1), a.2 + w * (b.2 - a.2))
     }
 
+    /// The smallest axis-aligned box holding the centre over `[t0, t1]`, as
+    /// `(min_x, min_y, max_x, max_y)`: exact, since the centre moves linearly between knots.
+    pub fn bounds(&self, t0: f64, t1: f64) -> (f64, f64, f64, f64) {
+        let (t0, t1) = if t0 <= t1 { (t0, t1) } else { (t1, t0) };
+        let (a, b) = (self.position(t0), self.position(t1));
+        let mut bb = (a.0.min(b.0), a.1.min(b.1), a.0.max(b.0), a.1.max(b.1));
+        for &(t, x, y) in &self.knots {
+            if t > t0 && t < t1 {
+                bb = (bb.0.min(x), bb.1.min(y), bb.2.max(x), bb.3.max(y));
+            }
+        }
+        bb
+    }
+
     /// Velocity on the piece that starts at `t` (right derivative).
     fn velocity_after(&self, t: f64) -> (f64, f64) {
         let k = &self.knots;
@@ -259,6 +273,26 @@ mod tests {
             let (pa, pb) = (a.position(*t), b.position(*t));
             (pa.0 - pb.0).hypot(pa.1 - pb.1) <= a.radius + b.radius
         })
+    }
+
+    #[test]
+    fn bounds_hold_every_sampled_position() {
+        // An L-shaped path: the box must reach the corner knot, not only the ends.
+        let mut path: Vec<Pose> = (0..=10).map(|i| Pose::new(i as f64, 0.0, 0.0)).collect();
+        path.extend((1..=10).map(|i| Pose::new(10.0, i as f64, 1.57)));
+        let tr = Trajectory::along_path(&path, 0.0, 0.0, 1.0, 0.3);
+        let (t0, t1) = (3.5, 14.2);
+        let (x0, y0, x1, y1) = tr.bounds(t0, t1);
+        let mut seen = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for k in 0..=10_000 {
+            let (x, y) = tr.position(t0 + (t1 - t0) * k as f64 / 10_000.0);
+            assert!(x >= x0 - 1e-9 && x <= x1 + 1e-9 && y >= y0 - 1e-9 && y <= y1 + 1e-9, "({x}, {y}) outside");
+            seen = (seen.0.min(x), seen.1.min(y), seen.2.max(x), seen.3.max(y));
+        }
+        // ... and be tight.
+        assert!((seen.0 - x0).abs() < 1e-3 && (seen.1 - y0).abs() < 1e-3 && (seen.2 - x1).abs() < 1e-3 && (seen.3 - y1).abs() < 1e-3);
+        let ob = Trajectory::linear(1.0, 2.0, -1.0, 0.5, 0.0, 0.3);
+        assert_eq!(ob.bounds(2.0, 0.0), (-1.0, 2.0, 1.0, 3.0));
     }
 
     #[test]

@@ -71,9 +71,15 @@ impl WindowRepair {
         let mut win = OccupancyGrid::new(w, h, res, origin, data).ok()?;
         let straight = (b.x - a.x).hypot(b.y - a.y);
         let t1 = problem.t_from + self.detour_factor * straight / problem.speed_mps.max(1e-3);
+        let (wx1, wy1) = (origin.0 + w as f64 * res, origin.1 + h as f64 * res);
         for m in problem.movers {
             let tr = &m.trajectory;
             let inflate = tr.radius + problem.clearance_margin_m;
+            // Movers that never come near the window over the time stamped in are skipped.
+            let (bx0, by0, bx1, by1) = tr.bounds(problem.t_from, t1);
+            if bx1 + inflate < origin.0 || by1 + inflate < origin.1 || bx0 - inflate > wx1 || by0 - inflate > wy1 {
+                continue;
+            }
             // Sample the mover's track over [t_from, t1] finely enough that consecutive
             // stamped discs overlap (at most half a cell apart).
             let (p0, p1) = (tr.position(problem.t_from), tr.position(t1));
