@@ -46,12 +46,17 @@ pub struct ReplanParams {
     pub rejoin_margin_m: f64,
     /// Resolution of the wait search, seconds. Default 0.25.
     pub wait_step_s: f64,
-    /// Extra separation the repaired path keeps from predicted obstacle positions, metres.
-    /// Default 0.1.
+    /// Separation kept from every mover, surface to surface, metres: a contact is predicted
+    /// when the discs come closer than this, and repairs and waits keep at least this much.
+    /// Linear prediction is wrong whenever a mover turns; passing a few centimetres from
+    /// one that is "moving away" is how robots get hit when it turns back. Default 0.2.
     pub clearance_margin_m: f64,
     /// Speed assumed for a robot that reports standing still (it is about to drive its
     /// plan), m/s; its own cruise speed is used when known. Default 1.0.
     pub assumed_speed_mps: f64,
+    /// Deceleration assumed of a robot told to wait, m/s²: it comes to rest `v²/2a` past
+    /// where the Replan reaches it, and the wait is judged from there. Default 1.5.
+    pub brake_decel_mps2: f64,
 }
 
 impl Default for ReplanParams {
@@ -65,6 +70,7 @@ impl Default for ReplanParams {
             wait_step_s: 0.25,
             clearance_margin_m: 0.1,
             assumed_speed_mps: 1.0,
+            brake_decel_mps2: 1.5,
         }
     }
 }
@@ -100,6 +106,11 @@ pub struct Watched<'a> {
     pub stamp: f64,
     /// Index of the path segment it was last known to be on (it does not drive backwards).
     pub progress_index: usize,
+    /// World seconds between `stamp` and the moment a Replan decided now reaches the robot:
+    /// the age of the state plus the service's own latency, in world time (the world may
+    /// run faster than the service's clock). The robot keeps driving meanwhile, so repairs
+    /// start and waits are judged that much further along. 0 for a decision acted on at once.
+    pub lag_s: f64,
 }
 
 /// A predicted conflict, as reported in a Replan's reason.
@@ -139,6 +150,13 @@ pub enum Decision {
         conflict: Conflict,
         /// How long, seconds.
         wait_s: f64,
+    },
+    /// Too close to swerve or wait: standing (or braking to rest) would be hit sooner than
+    /// driving on along the same path, so drive on (a robot holding still is told to go).
+    /// Re-decided on the next update, like everything else.
+    Proceed {
+        /// The conflict that could not be avoided outright.
+        conflict: Conflict,
     },
     /// No safe sub-path and no sensible wait.
     Stop {
@@ -187,7 +205,9 @@ fn effective_speed(w: &Watched<'_>, params: &ReplanParams) -> f64 {
 pub fn earliest_conflict(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams) -> Option<(Conflict, Contact, usize)> {
     let (s0, _, _) = project_onto_path(w.path, w.pose.x, w.pose.y, w.progress_index);
     let speed = effective_speed(w, params);
-    let me = Trajectory::along_path_until(w.path, s0, w.stamp, speed, w.robot.radius_m, w.stamp + params.horizon_s);
+    // The robot's disc grown by the margin: contacts are predicted at that separation.
+    let keep = w.robot.radius_m + params.clearance_margin_m.max(0.0);
+    let me = Trajectory::along_path_until(w.path, s0, w.stamp, speed, keep, w.stamp + params.horizon_s);
     let mut best: Option<(Conflict, Contact, usize)> = None;
     for (i, m) in movers.iter().enumerate() {
         let (mx, my) = m.trajectory.position(w.stamp);
@@ -201,7 +221,7 @@ pub fn earliest_conflict(w: &Watched<'_>, movers: &[Mover], params: &ReplanParam
         let distance_now_m = (mx - w.pose.x).hypot(my - w.pose.y) - w.robot.radius_m - m.trajectory.radius;
         let conflict = Conflict {
             mover_id: m.id.clone(),
-            at: c.point(w.robot.radius_m, m.trajectory.radius),
+            at: c.point(keep, m.trajectory.radius),
             time_to_collision_s: c.t - w.stamp,
             distance_now_m,
         };
@@ -215,9 +235,24 @@ pub fn earliest_conflict(w: &Watched<'_>, movers: &[Mover], params: &ReplanParam
 /// meanwhile. `None` if the robot would be hit while standing, or no wait within the
 /// horizon clears the conflict.
 pub fn wait_to_clear(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams) -> Option<f64> {
+    wait_or_why(w, movers, params, f64::INFINITY).ok()
+}
+
+/// Why no wait helps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum NoWait {
+    /// Braking to rest and standing, the robot would be hit at this world time.
+    HitStanding(f64),
+    /// Standing is safe, but no wait within the horizon clears the way.
+    NeverClear,
+}
+
+/// As [`wait_to_clear`], with the drive after the wait checked only until the robot is
+/// `s_clear` metres along its path (past the conflict the wait is for; what lies beyond is
+/// decided when it comes near, with fresher predictions of those movers).
+fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams, s_clear: f64) -> Result<f64, NoWait> {
     let (s0, _, _) = project_onto_path(w.path, w.pose.x, w.pose.y, w.progress_index);
     let speed = effective_speed(w, params);
-    let here = Trajectory::stationary(w.pose.x, w.pose.y, w.robot.radius_m);
     let relevant: Vec<&Mover> = movers
         .iter()
         .filter(|m| {
@@ -225,31 +260,50 @@ pub fn wait_to_clear(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams) -
             !m.needs_sensing || w.sensor.sees(&w.pose, mx, my, m.trajectory.radius)
         })
         .collect();
-    // Standing still is safe until the first mover would reach the robot where it stands.
+    // Where the robot comes to rest: it drives on at its speed until the Replan reaches it
+    // (`lag_s`), then brakes. The approach is modelled at constant speed over the same
+    // distance (a little ahead of the braking robot, so on the safe side for what is ahead).
+    let v = w.speed_mps.max(0.0);
+    let lag = w.lag_s.max(0.0);
+    let decel = params.brake_decel_mps2.max(0.1);
+    let s_rest = s0 + v * lag + v * v / (2.0 * decel);
+    let t_rest = w.stamp + if v > 0.0 { lag + v / (2.0 * decel) } else { 0.0 };
+    let (rx, ry, _) = crate::predict::point_at_arc_length(w.path, s_rest);
+    let keep = w.robot.radius_m + params.clearance_margin_m.max(0.0);
+    let here = Trajectory::stationary(rx, ry, keep);
+    let horizon_end = w.stamp + params.horizon_s;
+    // Standing still is safe until the first mover would reach the robot on its way to rest
+    // or where it stands.
+    let approach = (v > 0.0).then(|| Trajectory::along_path_until(w.path, s0, w.stamp, v, keep, t_rest));
     let t_hit = relevant
         .iter()
-        .filter_map(|m| first_contact(&here, &m.trajectory, w.stamp, w.stamp + params.horizon_s).map(|c| c.t))
+        .filter_map(|m| {
+            let on_way = approach.as_ref().and_then(|a| first_contact(a, &m.trajectory, w.stamp, t_rest)).map(|c| c.t);
+            on_way.or_else(|| first_contact(&here, &m.trajectory, t_rest, horizon_end.max(t_rest)).map(|c| c.t))
+        })
         .fold(f64::INFINITY, f64::min);
     let steps = (params.horizon_s / params.wait_step_s).ceil() as usize;
     // The mover that spoiled the last candidate wait is tried first on the next one.
     let mut last_bad = 0usize;
     for k in 1..=steps {
         let wait = k as f64 * params.wait_step_s;
-        let t_go = w.stamp + wait;
+        // The wait starts when the Replan reaches the robot; it drives on once at rest.
+        let t_go = (w.stamp + lag + wait).max(t_rest);
         if t_go >= t_hit {
-            return None;
+            return Err(if t_hit.is_finite() { NoWait::HitStanding(t_hit) } else { NoWait::NeverClear });
         }
-        let me = Trajectory::along_path_until(w.path, s0, t_go, speed, w.robot.radius_m, t_go + params.horizon_s);
-        let hits = |m: &Mover| first_contact(&me, &m.trajectory, t_go, t_go + params.horizon_s).is_some();
+        let t_check = t_go + params.horizon_s.min((s_clear - s_rest).max(0.0) / speed.max(1e-3));
+        let me = Trajectory::along_path_until(w.path, s_rest, t_go, speed, keep, t_check);
+        let hits = |m: &Mover| first_contact(&me, &m.trajectory, t_go, t_check).is_some();
         if relevant.get(last_bad).is_some_and(|m| hits(m)) {
             continue;
         }
         match relevant.iter().position(|m| hits(m)) {
             Some(i) => last_bad = i,
-            None => return Some(wait),
+            None => return Ok(wait),
         }
     }
-    None
+    Err(if t_hit.is_finite() { NoWait::HitStanding(t_hit) } else { NoWait::NeverClear })
 }
 
 /// Index of the first pose at or after arc length `s` (the last pose if past the end).
@@ -274,14 +328,33 @@ pub fn decide(env: &Env, w: &Watched<'_>, movers: &[Mover], params: &ReplanParam
             return d;
         }
     }
-    match wait_to_clear(w, movers, params) {
-        Some(wait_s) => Decision::Wait { conflict, wait_s },
-        None if too_close => {
-            // Waiting does not help (it would be hit standing): swerving is the last resort.
-            try_repair(env, w, movers, params, repair, &conflict, &contact, speed)
-                .unwrap_or(Decision::Stop { conflict })
+    // Neither a detour nor a wait keeps the margin. Judged on the bare discs (no margin):
+    // a wait that still avoids contact, else driving on if that meets the mover later than
+    // braking where it stands would, else stop.
+    let lesser_evil = |conflict: Conflict, s_clear: f64| {
+        let bare = ReplanParams { clearance_margin_m: 0.0, ..*params };
+        let t_stand = match wait_or_why(w, movers, &bare, s_clear) {
+            Ok(wait_s) => return Decision::Wait { conflict, wait_s },
+            Err(NoWait::HitStanding(t)) => t,
+            Err(NoWait::NeverClear) => f64::INFINITY,
+        };
+        let t_go_on = earliest_conflict(w, movers, &bare).map_or(f64::INFINITY, |c| c.1.t);
+        if t_go_on > t_stand + params.wait_step_s {
+            Decision::Proceed { conflict }
+        } else {
+            Decision::Stop { conflict }
         }
-        None => Decision::Stop { conflict },
+    };
+    // The wait is for this conflict: the drive after it is checked until the robot is past
+    // the contact zone (as far as a repair would rejoin).
+    let (s_contact, _, _) = project_onto_path(w.path, contact.a.0, contact.a.1, w.progress_index);
+    let extent = w.robot.radius_m + params.clearance_margin_m.max(0.0) + movers.iter().find(|m| m.id == conflict.mover_id).map_or(0.0, |m| m.trajectory.radius);
+    let s_clear = s_contact + 2.0 * extent + params.rejoin_margin_m;
+    match wait_or_why(w, movers, params, s_clear) {
+        Ok(wait_s) => Decision::Wait { conflict, wait_s },
+        // Waiting does not help: swerving is the last resort.
+        Err(_) if too_close => try_repair(env, w, movers, params, repair, &conflict, &contact, speed).unwrap_or_else(|| lesser_evil(conflict, s_clear)),
+        Err(_) => lesser_evil(conflict, s_clear),
     }
 }
 
@@ -298,11 +371,11 @@ fn try_repair(
 ) -> Option<Decision> {
     let path = w.path;
     let (s0, _, _) = project_onto_path(path, w.pose.x, w.pose.y, w.progress_index);
-    let lead = (speed * params.reaction_s).max(params.min_lead_m);
+    let lead = (speed * (params.reaction_s + w.lag_s.max(0.0))).max(params.min_lead_m);
     let from_index = index_at_or_after(path, s0 + lead);
     // Where the robot would be at contact, plus the discs' extent and the margin.
     let (s_contact, _, _) = project_onto_path(path, contact.a.0, contact.a.1, w.progress_index);
-    let extent = w.robot.radius_m + movers.iter().find(|m| m.id == conflict.mover_id).map_or(0.0, |m| m.trajectory.radius);
+    let extent = w.robot.radius_m + params.clearance_margin_m.max(0.0) + movers.iter().find(|m| m.id == conflict.mover_id).map_or(0.0, |m| m.trajectory.radius);
     let mut rejoin_margin = params.rejoin_margin_m;
     for _ in 0..3 {
         let rejoin_index = index_at_or_after(path, s_contact + 2.0 * extent + rejoin_margin).max(from_index + 1);
@@ -368,6 +441,7 @@ mod tests {
             speed_mps: 1.0,
             stamp,
             progress_index: 0,
+            lag_s: 0.0,
         }
     }
 
@@ -444,6 +518,36 @@ mod tests {
         }
     }
 
+    /// Independent judge for a robot that drives on at `v` for `lag` seconds from `t0`,
+    /// brakes at `decel` to rest, stands until `t0 + lag + wait`, then drives at `v` again:
+    /// stepped every 10 ms along `path`, the smallest surface distance to the obstacle.
+    fn min_separation_braking(path: &[Pose], v: f64, t0: f64, lag: f64, decel: f64, wait: f64, ob: (f64, f64, f64, f64, f64, f64), r: f64) -> f64 {
+        let (ox, oy, vx, vy, stamp, or) = ob;
+        let t_brake = v / decel;
+        let s_rest = v * lag + v * v / (2.0 * decel);
+        let s_at = |dt: f64| {
+            if dt <= lag {
+                v * dt
+            } else if dt <= lag + t_brake {
+                let u = dt - lag;
+                v * lag + v * u - 0.5 * decel * u * u
+            } else if dt <= lag + wait.max(t_brake) {
+                s_rest
+            } else {
+                s_rest + v * (dt - lag - wait.max(t_brake))
+            }
+        };
+        let mut best = f64::INFINITY;
+        let mut t = t0;
+        while t < t0 + 30.0 {
+            let (x, y, _) = crate::predict::point_at_arc_length(path, s_at(t - t0));
+            let (px, py) = (ox + vx * (t - stamp), oy + vy * (t - stamp));
+            best = best.min(((x - px).powi(2) + (y - py).powi(2)).sqrt() - r - or);
+            t += 0.01;
+        }
+        best
+    }
+
     #[test]
     fn a_close_crossing_obstacle_makes_the_robot_wait_long_enough() {
         let (env, path) = floor();
@@ -452,17 +556,61 @@ mod tests {
         let ob = (3.2, 6.8, 0.0, -0.5, 0.0, 0.3);
         let movers = [obstacle("o", ob.0, ob.1, ob.2, ob.3, ob.4, ob.5)];
         assert!(min_separation(&path, 1.0, 0.0, ob, 0.3) < 0.0, "the old plan must collide");
-        match decide(&env, &w, &movers, &ReplanParams::default(), &WindowRepair::default()) {
+        let params = ReplanParams::default();
+        match decide(&env, &w, &movers, &params, &WindowRepair::default()) {
             Decision::Wait { wait_s, conflict } => {
-                assert!(conflict.distance_now_m < ReplanParams::default().safety_distance_m);
-                // Stand still for wait_s, then drive: the independent judge must agree.
-                let standing = min_separation(&[path[0], path[0]], 1.0, 0.0, ob, 0.3);
-                assert!(standing > 0.0, "standing still it is hit: {standing}");
-                let after = min_separation(&path, 1.0, wait_s, ob, 0.3);
-                assert!(after > 0.0, "driving after the wait still meets it: {after}");
+                assert!(conflict.distance_now_m < params.safety_distance_m);
+                // Brake to rest, stand until wait_s, then drive: the independent judge must agree.
+                let sep = min_separation_braking(&path, 1.0, 0.0, 0.0, params.brake_decel_mps2, wait_s, ob, 0.3);
+                assert!(sep > 0.0, "braking, standing or driving after the wait it meets the obstacle: {sep}");
             }
             other => panic!("expected wait, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn a_wait_counts_the_ground_covered_before_the_replan_arrives() {
+        let (env, path) = floor();
+        // 0.98 m ahead-left, crossing the path at x = 3.3 at t = 1.8: told at once the robot
+        // stops short of it; told 0.4 s late it would stop in its way.
+        let ob = (3.3, 6.9, 0.0, -0.5, 0.0, 0.3);
+        let movers = [obstacle("o", ob.0, ob.1, ob.2, ob.3, ob.4, ob.5)];
+        let params = ReplanParams::default();
+        let on_time = match decide(&env, &watched(&path, 0.0), &movers, &params, &WindowRepair::default()) {
+            Decision::Wait { wait_s, .. } => wait_s,
+            other => panic!("expected wait, got {other:?}"),
+        };
+        let judge = |lag: f64, wait: f64| min_separation_braking(&path, 1.0, 0.0, lag, params.brake_decel_mps2, wait, ob, 0.3);
+        assert!(judge(0.0, on_time) > 0.0);
+        assert!(judge(0.4, on_time) < 0.0, "the late case must matter for this test to mean anything");
+        let late = Watched { lag_s: 0.4, ..watched(&path, 0.0) };
+        match decide(&env, &late, &movers, &params, &WindowRepair::default()) {
+            Decision::Wait { wait_s, .. } => assert!(judge(0.4, wait_s) > 0.0, "a late wait of {wait_s} s meets the obstacle"),
+            Decision::Follow { from_index, path: new_path, .. } => {
+                // A detour starts past where the robot is when the Replan lands (poses 0.1 m apart).
+                assert!(from_index as f64 * 0.1 >= 1.0 * (params.reaction_s + 0.4) - 1e-6, "detour starts at index {from_index}");
+                assert!(min_separation(&new_path, 1.0, 0.0, ob, 0.3) > 0.0);
+            }
+            // Neither waits nor detours; driving on is judged in its own test below.
+            Decision::Stop { .. } | Decision::Proceed { .. } => {}
+            Decision::Clear => panic!("a crossing obstacle on the path is not clear"),
+        }
+    }
+
+    #[test]
+    fn a_robot_that_would_be_hit_standing_drives_on() {
+        let (env, path) = floor();
+        // Standing at the start; something fast comes up from behind along the path, 0.8 m
+        // away: standing it is hit in 0.4 s, driving on at 1 m/s only after 1.2 s.
+        let w = Watched { speed_mps: 0.0, ..watched(&path, 0.0) };
+        let movers = [obstacle("o", 0.6, 6.0, 1.5, 0.0, 0.0, 0.3)];
+        match decide(&env, &w, &movers, &ReplanParams::default(), &WindowRepair::default()) {
+            Decision::Proceed { conflict } | Decision::Follow { conflict, .. } => assert_eq!(conflict.mover_id, "o"),
+            other => panic!("standing still is the worst choice here, got {other:?}"),
+        }
+        // The same mover standing still behind the robot is no reason to move at all.
+        let parked = [obstacle("o", 0.6, 6.0, 0.0, 0.0, 0.0, 0.3)];
+        assert_eq!(decide(&env, &w, &parked, &ReplanParams::default(), &WindowRepair::default()), Decision::Clear);
     }
 
     #[test]
