@@ -38,6 +38,50 @@ use std::time::Instant;
 /// World seconds between re-decisions of a stopped robot (each one a sub-path search).
 const STOP_RECHECK_S: f64 = 0.5;
 
+/// Most world seconds a Replan is assumed to lag behind the state it answers.
+const MAX_LAG_S: f64 = 2.0;
+
+/// Shortest wall interval over which the world clock's rate is measured.
+const CLOCK_WINDOW: std::time::Duration = std::time::Duration::from_millis(100);
+
+/// How fast one robot's world clock runs against the service's: from the stamps of its
+/// states and the instants they arrived. A simulator running 20x faster than real time
+/// reads 20; a real robot 1. The service's own latency (queueing plus the decision) is
+/// wall time; times this rate it is the world time the robot drives on before a Replan
+/// reaches it, which is how far ahead a repair must start.
+#[derive(Debug, Clone, Copy)]
+struct StateClock {
+    anchor_stamp: f64,
+    anchor_at: Instant,
+    last_at: Instant,
+    /// World seconds per wall second, once measured.
+    rate: Option<f64>,
+}
+
+impl StateClock {
+    fn new(stamp: f64, at: Instant) -> Self {
+        StateClock { anchor_stamp: stamp, anchor_at: at, last_at: at, rate: None }
+    }
+
+    fn observe(&mut self, stamp: f64, at: Instant) {
+        self.last_at = at;
+        if stamp < self.anchor_stamp {
+            *self = StateClock::new(stamp, at); // a new run of the world clock
+            return;
+        }
+        let wall = at.saturating_duration_since(self.anchor_at);
+        if wall >= CLOCK_WINDOW {
+            let sample = (stamp - self.anchor_stamp) / wall.as_secs_f64();
+            self.rate = Some(match self.rate {
+                Some(r) => 0.5 * r + 0.5 * sample,
+                None => sample,
+            });
+            self.anchor_stamp = stamp;
+            self.anchor_at = at;
+        }
+    }
+}
+
 /// What woke the tracker.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Trigger {
@@ -100,12 +144,22 @@ pub struct Tracker {
     params: ReplanParams,
     repair: WindowRepair,
     watches: HashMap<String, Watch>,
+    clocks: HashMap<String, StateClock>,
+    /// Running mean of a full decision's wall time, seconds.
+    decide_wall_s: f64,
 }
 
 impl Tracker {
     /// A tracker with these decision parameters.
     pub fn new(params: ReplanParams) -> Self {
-        Tracker { params, repair: WindowRepair::default(), watches: HashMap::new() }
+        Tracker { params, repair: WindowRepair::default(), watches: HashMap::new(), clocks: HashMap::new(), decide_wall_s: 0.005 }
+    }
+
+    /// World seconds from robot `id`'s last state to when a Replan decided now reaches it.
+    fn lag_s(&self, id: &str) -> f64 {
+        let Some(c) = self.clocks.get(id) else { return 0.0 };
+        let rate = c.rate.unwrap_or(1.0).clamp(0.0, 1000.0);
+        (rate * (c.last_at.elapsed().as_secs_f64() + self.decide_wall_s)).min(MAX_LAG_S)
     }
 
     /// Brings the watch of `robot_id` in line with the world's tracked plan (a new plan
@@ -113,6 +167,7 @@ impl Tracker {
     fn sync_watch(&mut self, world: &World, robot_id: &str) -> bool {
         let Some(plan) = world.tracked_plan(robot_id) else {
             self.watches.remove(robot_id);
+            self.clocks.remove(robot_id);
             return false;
         };
         let fresh = self.watches.get(robot_id).is_none_or(|w| w.plan_id != plan.plan_id);
@@ -145,8 +200,25 @@ impl Tracker {
         world.tracked_robots_on(map_id)
     }
 
-    /// Handles one trigger; returns the Replans to publish, in order.
+    /// Handles one trigger that arrived just now; returns the Replans to publish, in order.
     pub fn handle(&mut self, world: &World, trigger: &Trigger) -> Vec<Replan> {
+        self.handle_at(world, trigger, Instant::now())
+    }
+
+    /// Handles one trigger whose update arrived at `arrived`; returns the Replans to
+    /// publish, in order.
+    pub fn handle_at(&mut self, world: &World, trigger: &Trigger, arrived: Instant) -> Vec<Replan> {
+        if let Trigger::RobotState(id) = trigger {
+            // Clocks are kept for tracked robots only (the map of them stays bounded).
+            if let Some(st) = world.robot_state(id).filter(|_| world.tracked_plan(id).is_some()) {
+                match self.clocks.get_mut(id) {
+                    Some(c) => c.observe(st.stamp, arrived),
+                    None => {
+                        self.clocks.insert(id.clone(), StateClock::new(st.stamp, arrived));
+                    }
+                }
+            }
+        }
         // Which robots to examine, and whether only one mover changed for them.
         let robots: Vec<(String, Option<Focus<'_>>)> = match trigger {
             Trigger::RobotState(id) | Trigger::Plan(id) => {
@@ -264,6 +336,7 @@ impl Tracker {
             speed_mps: if matches!(watch.hold, Hold::None) { state.speed } else { 0.0 },
             stamp: state.stamp,
             progress_index: progress,
+            lag_s: self.lag_s(id),
         };
         // Only one mover changed. If nothing was to be done before and that one predicts no
         // contact, nothing is to be done now. A robot that is waiting or stopped is not
@@ -289,7 +362,7 @@ impl Tracker {
         // contact test per mover); only then, or when the wait is over, is it re-decided.
         if let Hold::Waiting(t_end) = watch.hold {
             if state.stamp < t_end {
-                let here = Trajectory::stationary(state.pose.x, state.pose.y, watch.robot.radius_m);
+                let here = Trajectory::stationary(state.pose.x, state.pose.y, watch.robot.radius_m + self.params.clearance_margin_m.max(0.0));
                 if movers.iter().all(|m| crate::predict::first_contact(&here, &m.trajectory, state.stamp, t_end).is_none()) {
                     return None;
                 }
@@ -297,14 +370,41 @@ impl Tracker {
         }
         let t_decide = Instant::now();
         let decision = decide(env, &watched, &movers, &self.params, &self.repair);
+        if tracing::enabled!(tracing::Level::TRACE) {
+            let movers_now: Vec<String> = movers
+                .iter()
+                .map(|m| {
+                    let p = m.trajectory.position(state.stamp);
+                    format!("{}@({:.2},{:.2})", m.id, p.0, p.1)
+                })
+                .collect();
+            tracing::trace!(
+                robot = id, stamp = state.stamp, x = state.pose.x, y = state.pose.y, speed = state.speed,
+                lag_s = watched.lag_s, hold = ?watch.hold, ?decision, movers = ?movers_now, "decision"
+            );
+        }
         let decide_s = t_decide.elapsed().as_secs_f64();
+        self.decide_wall_s = 0.7 * self.decide_wall_s + 0.3 * decide_s;
         let replan = match (&decision, watch.hold) {
             (Decision::Clear, Hold::Stopped(_)) => {
                 // The world changed and the way is clear again: resume the same path.
                 Some(self.emit(id, ReplanAction::Follow, reason("resume", None), progress, progress, vec![watch.path[progress]], (*watch.path).clone(), None))
             }
             (Decision::Clear, _) => None,
-            (Decision::Wait { wait_s, .. }, Hold::Waiting(until)) if state.stamp + wait_s <= until + 1e-6 => None,
+            // Driving on is the lesser evil: a driving robot needs no message, a holding one
+            // is told to go.
+            (Decision::Proceed { .. }, Hold::None) => None,
+            (Decision::Proceed { conflict }, _) => Some(self.emit(
+                id,
+                ReplanAction::Follow,
+                reason("evade", Some(conflict)),
+                progress,
+                progress,
+                vec![watch.path[progress]],
+                (*watch.path).clone(),
+                None,
+            )),
+            (Decision::Wait { wait_s, .. }, Hold::Waiting(until)) if state.stamp + watched.lag_s + wait_s <= until + 1e-6 => None,
             (Decision::Stop { .. }, Hold::Stopped(_)) => None,
             (Decision::Follow { conflict, from_index, rejoin_index, subpath, path }, _) => Some(self.emit(
                 id,
@@ -351,8 +451,9 @@ impl Tracker {
                         }
                     }
                 }
-                Decision::Wait { wait_s, .. } => w.hold = Hold::Waiting(state.stamp + wait_s),
+                Decision::Wait { wait_s, .. } => w.hold = Hold::Waiting(state.stamp + watched.lag_s + wait_s),
                 Decision::Stop { .. } => w.hold = Hold::Stopped(state.stamp),
+                Decision::Proceed { .. } => w.hold = Hold::None,
                 Decision::Follow { path, .. } => {
                     w.path = Arc::new(path.clone());
                     w.hold = Hold::None;
@@ -518,7 +619,7 @@ pub fn spawn(
                 }
                 for (t, arrived) in &batch {
                     let t_examine = Instant::now();
-                    let replans = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| tracker.handle(&world, t))) {
+                    let replans = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| tracker.handle_at(&world, t, *arrived))) {
                         Ok(r) => r,
                         Err(_) => {
                             tracing::error!(?t, "tracker panicked on a trigger; state reset");
