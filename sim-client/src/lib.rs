@@ -23,6 +23,7 @@
 pub mod builtin;
 pub mod cli;
 pub mod embedded;
+pub mod guard;
 pub mod net;
 pub mod obstacles;
 pub mod render;

@@ -111,8 +111,12 @@ pub fn svg(grid: &OccupancyGrid, trace: &RunTrace, title: &str) -> String {
                 "wait" => {
                     let _ = writeln!(out, r##"<rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}" fill="none" stroke="#e6b800" stroke-width="2.5"/>"##, x - m, y - m, 2.0 * m, 2.0 * m);
                 }
-                "stop" | "planner_lost" => {
-                    let c = if e.kind == "stop" { "#000000" } else { "#7f7f7f" };
+                "stop" | "planner_lost" | "refused" => {
+                    let c = match e.kind {
+                        "stop" => "#000000",
+                        "refused" => "#ff7f0e",
+                        _ => "#7f7f7f",
+                    };
                     let _ = writeln!(out, r#"<path d="M{:.2},{:.2} L{:.2},{:.2} M{:.2},{:.2} L{:.2},{:.2}" stroke="{c}" stroke-width="2.5"/>"#, x - m, y - m, x + m, y + m, x - m, y + m, x + m, y - m);
                 }
                 _ => {
@@ -123,7 +127,7 @@ pub fn svg(grid: &OccupancyGrid, trace: &RunTrace, title: &str) -> String {
     }
     let _ = writeln!(
         out,
-        r##"<text x="6" y="18" font-family="sans-serif" font-size="14">{} &#8212; blue dashed: global path; orange: replanned paths (circle: replan, square: wait, cross: stop); red: travelled; purple/green: stationary/moving obstacles</text>"##,
+        r##"<text x="6" y="18" font-family="sans-serif" font-size="14">{} &#8212; blue dashed: global path; orange: replanned paths (circle: replan, square: wait, cross: stop, orange cross: refused replan); red: travelled; purple/green: stationary/moving obstacles</text>"##,
         xml_escape(title)
     );
     out += "</svg>\n";

@@ -34,6 +34,9 @@ pub struct RobotOutcome {
     pub waits: u32,
     /// `stop` Replans applied.
     pub stops: u32,
+    /// `follow` Replans the robot refused because it could no longer join them without
+    /// touching a wall (it braked and asked for a new plan instead; see `guard`).
+    pub refused_replans: u32,
     /// Closest the robot's disc came to a wall, surface to surface, metres (negative: into it).
     pub min_wall_clearance_m: f64,
     /// Closest the first plan's poses bring the disc to a wall, metres.

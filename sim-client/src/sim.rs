@@ -29,6 +29,7 @@
 //! - Error replies are recorded per robot (`error` in the report); a robot whose re-plan
 //!   fails retries up to 3 times, 2 s apart, then gives up (the run fails).
 use crate::net::{self, Alive, PlanFailure};
+use crate::guard;
 use crate::obstacles::SimObstacle;
 use crate::report::{RobotOutcome, RunReport};
 use crate::scenario::{RobotSpec, Scenario};
@@ -126,7 +127,8 @@ pub struct Event {
     pub y: f64,
     /// Simulated time.
     pub t: f64,
-    /// `replan`, `wait`, `stop`, `collision`, `planner_lost`.
+    /// `replan`, `wait`, `stop`, `refused` (a Replan the robot could not join), `collision`,
+    /// `planner_lost`.
     pub kind: &'static str,
 }
 
@@ -480,7 +482,21 @@ impl Sim {
                     rejoin = rp.rejoin_index, subpath = rp.subpath.len(), path = rp.path.len(),
                     first = ?rp.path.first(), pose = ?r.car.pose, "replan"
                 );
-                match f.apply(&rp, &r.car.pose, t) {
+                // The robot drives a new path in its head first and refuses one it can no
+                // longer join without touching a wall (a Replan that came too late).
+                let mut trial = f.clone();
+                let applied = trial.apply(&rp, &r.car.pose, t);
+                if applied == Applied::Followed && !guard::joinable(&trial, &r.car, &r.params, &grid, t, guard::LOOKAHEAD_S, dt) {
+                    tracing::debug!(robot = %rp.robot_id, t, revision = rp.revision, "replan refused: cannot be joined from here");
+                    r.outcome.refused_replans += 1;
+                    r.outcome.replans += 1;
+                    f.hold(t);
+                    r.event(t, "refused");
+                    self.spawn_request(i, r, &tx);
+                    continue;
+                }
+                *f = trial;
+                match applied {
                     Applied::Followed => {
                         if tracing::enabled!(tracing::Level::DEBUG) {
                             let p = f.path();
