@@ -112,6 +112,7 @@ fn main() {
                     speed_mps: 1.0,
                     stamp: 0.0,
                     progress_index: i,
+                    lag_s: 0.0,
                 };
                 let timed = Timed { inner: repair.as_ref(), spent_s: std::cell::Cell::new(0.0) };
                 let t0 = Instant::now();
@@ -121,7 +122,7 @@ fn main() {
                 match d {
                     Decision::Follow { .. } => follow += 1,
                     Decision::Wait { .. } => wait += 1,
-                    Decision::Stop { .. } => stop += 1,
+                    Decision::Stop { .. } | Decision::Proceed { .. } => stop += 1,
                     Decision::Clear => {}
                 }
             }

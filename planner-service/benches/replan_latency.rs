@@ -2,15 +2,18 @@
 //! the planner service and a client that plays 20 tracked robots and 50 moving obstacles on
 //! the warehouse world, each publishing at a fixed rate in wall time.
 //!
+//! The robots obey their Replans (a detour is driven, a wait stood, a stop held until the
+//! next Replan), and the world clock never goes back between the rates.
+//!
 //! Reported: trigger-to-Replan latency (an update's arrival in the service's world to the
 //! Replan's publication) p50 / p99, the same for every examined update, Replans per second,
 //! and how the p99 moves as the obstacles' update rate rises.
 //!
 //! `cargo bench -p planner-service --bench replan_latency`
 use nomopp_proto::keys;
-use nomopp_proto::msg::{Obstacle, PlanRequest, PlanResponse, PlannerKind, Pose, RobotParams, RobotState};
+use nomopp_proto::msg::{Obstacle, PlanRequest, PlanResponse, PlannerKind, Pose, Replan, ReplanAction, RobotParams, RobotState};
 use planner_service::grid::generate;
-use planner_service::predict::point_at_arc_length;
+use planner_service::predict::{point_at_arc_length, project_onto_path};
 use planner_service::service::{self, map_publisher::MapPublisher, Settings, World};
 use rand::{Rng, SeedableRng};
 use std::sync::Arc;
@@ -41,6 +44,38 @@ async fn plan(session: &zenoh::Session, prefix: &str, robot: &str, req: &PlanReq
     let reply = replies.recv_async().await.ok()?;
     let sample = reply.result().ok()?;
     serde_json::from_slice(&sample.payload().to_bytes()).ok()
+}
+
+fn path_length(path: &[Pose]) -> f64 {
+    path.windows(2).map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y)).sum()
+}
+
+/// A robot of the bench: drives its path at 1 m/s in world time and obeys its Replans.
+struct BenchRobot {
+    id: String,
+    plan_id: String,
+    path: Vec<Pose>,
+    /// Arc length driven along `path`.
+    s: f64,
+    revision: u32,
+    /// Stands until this world time (a wait; infinity for a stop).
+    hold_until: f64,
+}
+
+impl BenchRobot {
+    fn apply(&mut self, rp: &Replan, t: f64) {
+        self.revision = rp.revision;
+        let (x, y, _) = point_at_arc_length(&self.path, self.s);
+        if !rp.path.is_empty() {
+            self.path = rp.path.clone();
+            self.s = project_onto_path(&self.path, x, y, 0).0;
+        }
+        self.hold_until = match rp.action {
+            ReplanAction::Follow => t,
+            ReplanAction::Wait => t + rp.wait_s.unwrap_or(1.0),
+            ReplanAction::Stop => f64::INFINITY,
+        };
+    }
 }
 
 #[tokio::main(flavor = "multi_thread")]
@@ -102,7 +137,17 @@ async fn main() {
             (p.x, p.y, 0.5 * a.cos(), 0.5 * a.sin())
         })
         .collect();
+    // The robots obey their Replans (follow: the new path from where they are; wait: stand
+    // for wait_s; stop: stand until the next one), so conflicts get resolved as in a real
+    // fleet instead of being re-raised on every state.
+    let replans = session.declare_subscriber(format!("{prefix}/robots/*/replan")).await.unwrap();
+    let mut fleet: Vec<BenchRobot> = robots
+        .iter()
+        .map(|(id, p)| BenchRobot { id: id.clone(), plan_id: p.plan_id.clone(), path: p.path.clone(), s: 0.0, revision: 0, hold_until: 0.0 })
+        .collect();
     println!("{:>12} {:>10} {:>10} {:>9} {:>9} {:>10} {:>10} {:>9}", "obstacle Hz", "updates/s", "replans/s", "rp p50 ms", "rp p99 ms", "all p50 ms", "all p99 ms", "coalesced");
+    // One world clock across the rates: stamps never go back (the service refuses stale ones).
+    let mut t_base = 0.0;
     for rate_hz in [10.0, 20.0, 50.0, 100.0] {
         let _ = world.tracker_stats().take();
         let run_s = 5.0;
@@ -110,9 +155,22 @@ async fn main() {
         let mut tick = 0u64;
         let mut sent = 0u64;
         let robot_period = 0.1;
-        let mut next_robot = 0.0;
+        let mut next_robot = t_base;
+        let mut last_t = t_base;
         while t_start.elapsed().as_secs_f64() < run_s {
-            let t = tick as f64 / rate_hz;
+            let t = t_base + tick as f64 / rate_hz;
+            while let Ok(Some(s)) = replans.try_recv() {
+                let Ok(rp) = serde_json::from_slice::<Replan>(&s.payload().to_bytes()) else { continue };
+                if let Some(r) = fleet.iter_mut().find(|r| r.id == rp.robot_id && r.plan_id == rp.plan_id && rp.revision > r.revision) {
+                    r.apply(&rp, t);
+                }
+            }
+            for r in fleet.iter_mut() {
+                if t >= r.hold_until {
+                    r.s += t - last_t.max(r.hold_until);
+                }
+            }
+            last_t = t;
             // Obstacles at rate_hz, robots at 10 Hz; stamps are world time = t.
             for (i, (x, y, vx, vy)) in obstacles.iter().enumerate() {
                 let o = Obstacle { x: x + vx * (t % 20.0), y: y + vy * (t % 20.0), radius: 0.3, vx: *vx, vy: *vy, stamp: t };
@@ -121,10 +179,11 @@ async fn main() {
             }
             if t >= next_robot {
                 next_robot += robot_period;
-                for (id, p) in &robots {
-                    let (x, y, i) = point_at_arc_length(&p.path, (t % 30.0) * 1.0);
-                    let st = RobotState { map_id: "wh".into(), pose: Pose::new(x, y, p.path[i].theta), speed: 1.0, stamp: t, plan_id: Some(p.plan_id.clone()) };
-                    let _ = session.put(keys::robot_state(&prefix, id), serde_json::to_vec(&st).unwrap()).encoding(Encoding::APPLICATION_JSON).await;
+                for r in &fleet {
+                    let (x, y, i) = point_at_arc_length(&r.path, r.s);
+                    let speed = if t >= r.hold_until && r.s < path_length(&r.path) { 1.0 } else { 0.0 };
+                    let st = RobotState { map_id: "wh".into(), pose: Pose::new(x, y, r.path[i].theta), speed, stamp: t, plan_id: Some(r.plan_id.clone()) };
+                    let _ = session.put(keys::robot_state(&prefix, &r.id), serde_json::to_vec(&st).unwrap()).encoding(Encoding::APPLICATION_JSON).await;
                     sent += 1;
                 }
             }
@@ -132,24 +191,23 @@ async fn main() {
             let due = t_start + Duration::from_secs_f64(tick as f64 / rate_hz);
             tokio::time::sleep_until(due.into()).await;
         }
+        t_base = last_t + 1.0;
         tokio::time::sleep(Duration::from_millis(300)).await;
         let stats = world.tracker_stats();
-        let (mut all, mut rp) = stats.take();
-        let examined = all.len() + rp.len();
-        let replans = rp.len();
+        let (all, mut rp) = stats.take();
+        let replans_n = rp.len();
         let mut both: Vec<f32> = all.iter().chain(rp.iter()).copied().collect();
         println!(
             "{:>12.0} {:>10.0} {:>10.1} {:>9.3} {:>9.3} {:>10.3} {:>10.3} {:>9}",
             rate_hz,
             sent as f64 / run_s,
-            replans as f64 / run_s,
+            replans_n as f64 / run_s,
             pct(&mut rp, 0.5),
             pct(&mut rp, 0.99),
             pct(&mut both, 0.5),
             pct(&mut both, 0.99),
             stats.coalesced()
         );
-        let _ = (&mut all, examined);
     }
     let _ = session.close().await;
     let _ = stop_tx.send(());
