@@ -1,0 +1,352 @@
+//! The plain A* loop of grid A*: every passable neighbour of an expanded cell is relaxed.
+//!
+//! Costs are integers in fixed point ([`Fixed`]: a cardinal move `2^shift`, a diagonal
+//! `round(sqrt(2) * 2^shift)`), so that sums are exact, `f` values that tie do so exactly,
+//! and the octile heuristic in the same units is exactly consistent. A cell's search
+//! state is one `u64` ([`Scratch`]): its `g`, a generation stamp (a new query invalidates
+//! every cell in O(1)) and two flags. There is no parent pointer: with exact integer `g`
+//! a cell's predecessor is any neighbour it can be reached from whose `g` plus the move's
+//! cost equals its own ([`Scratch::trace_back`]).
+use super::moves::{MoveTable, MOVES};
+use super::queue::Queue;
+use crate::collision::Env;
+use crate::error::PlanError;
+use crate::search::Budget;
+use std::cell::RefCell;
+
+/// Expansions between two polls of the [`Budget`] (a power of two).
+pub const POLL_INTERVAL: u64 = 1024;
+
+/// Largest padded map (cells) whose search array a thread keeps for the next query:
+/// 2^21 cells, 16 MiB.
+pub const SCRATCH_KEEP_CELLS: usize = 1 << 21;
+
+// A cell's word: g in the low G_BITS, then the generation, then two flags.
+const G_BITS: u32 = 54;
+const G_MASK: u64 = (1 << G_BITS) - 1;
+const GEN_BITS: u32 = 8;
+const GEN_FIELD: u64 = ((1 << GEN_BITS) - 1) << G_BITS;
+const MAX_GEN: u64 = (1 << GEN_BITS) - 1;
+/// `g` of a cell not reached yet.
+pub const G_INF: u64 = G_MASK;
+const TARGET: u64 = 1 << 62;
+const CLOSED: u64 = 1 << 63;
+
+/// Fixed-point move costs for one map.
+#[derive(Debug, Clone, Copy)]
+pub struct Fixed {
+    /// A cardinal move (one cell).
+    pub one: u64,
+    /// A diagonal move.
+    pub diag: u64,
+}
+
+impl Fixed {
+    /// Costs for a padded map of `cells` cells: the finest scale (at most `2^32` per cell)
+    /// at which any simple path's cost, at most `sqrt(2)` per cell plus the end legs,
+    /// stays below [`G_INF`].
+    pub fn for_cells(cells: usize) -> Self {
+        let bound = (1.5 * cells as f64 + 8.0).log2().ceil() as u32;
+        let shift = (G_BITS - 1).saturating_sub(bound).min(32);
+        let one = 1u64 << shift;
+        Fixed { one, diag: (std::f64::consts::SQRT_2 * one as f64).round() as u64 }
+    }
+
+    /// `cells` (a non-negative length in cells) in fixed point, rounded.
+    pub fn from_cells(&self, cells: f64) -> u64 {
+        (cells * self.one as f64).round() as u64
+    }
+
+    /// A fixed-point cost in cells.
+    pub fn to_cells(&self, v: u64) -> f64 {
+        v as f64 / self.one as f64
+    }
+
+    /// The cost of move `k` of [`MOVES`].
+    #[inline(always)]
+    pub fn cost(&self, k: usize) -> u64 {
+        if k < 4 {
+            self.one
+        } else {
+            self.diag
+        }
+    }
+
+    /// Octile distance between two cells, `dx` and `dy` apart.
+    #[inline(always)]
+    pub fn octile(&self, dx: u32, dy: u32) -> u64 {
+        let (lo, hi) = if dx < dy { (dx as u64, dy as u64) } else { (dy as u64, dx as u64) };
+        self.one * (hi - lo) + self.diag * lo
+    }
+}
+
+/// Per-cell search state over the padded grid, plus one slot for the virtual goal.
+#[derive(Debug, Default)]
+pub struct Scratch {
+    gen: u64,
+    nodes: Vec<u64>,
+    /// The open list.
+    pub queue: Queue,
+}
+
+impl Scratch {
+    /// Readies the array for `cells` padded cells and a new generation.
+    fn prepare(&mut self, cells: usize) {
+        let n = cells + 1;
+        if self.nodes.len() != n {
+            self.nodes = vec![0; n];
+            self.gen = 0;
+        }
+        if self.gen >= MAX_GEN {
+            self.nodes.iter_mut().for_each(|v| *v = 0);
+            self.gen = 0;
+        }
+        self.gen += 1;
+        self.queue.clear();
+    }
+
+    /// The stamp of this generation.
+    #[inline(always)]
+    fn stamp(&self) -> u64 {
+        self.gen << G_BITS
+    }
+
+    /// `g` of node `i` in this generation ([`G_INF`] if not reached).
+    #[inline(always)]
+    pub fn g(&self, i: usize) -> u64 {
+        let w = self.nodes[i];
+        if w & GEN_FIELD == self.stamp() {
+            w & G_MASK
+        } else {
+            G_INF
+        }
+    }
+
+    /// Index of the virtual goal node.
+    #[inline(always)]
+    pub fn goal(&self) -> usize {
+        self.nodes.len() - 1
+    }
+
+    /// Marks `i` a target (touching it in this generation).
+    fn mark_target(&mut self, i: usize) {
+        let g = self.g(i);
+        self.nodes[i] = self.stamp() | TARGET | g;
+    }
+
+    /// Lowers `g` of node `i` to `ng` if that is an improvement, keeping its flags;
+    /// returns whether it was.
+    #[inline(always)]
+    pub fn lower(&mut self, i: usize, ng: u64) -> bool {
+        let stamp = self.stamp();
+        let w = self.nodes[i];
+        let (g, keep) = if w & GEN_FIELD == stamp { (w & G_MASK, w & (TARGET | CLOSED)) } else { (G_INF, 0) };
+        if ng < g {
+            self.nodes[i] = stamp | keep | ng;
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Closes node `i` (reached in this generation); returns its word as it was.
+    #[inline(always)]
+    fn close(&mut self, i: usize) -> u64 {
+        let w = self.nodes[i];
+        self.nodes[i] = w | CLOSED;
+        w
+    }
+
+    /// The cells from a source to `end` (padded indices), found by stepping to any
+    /// neighbour whose `g` plus the move's cost is the current `g` (exact in integers).
+    /// Every reached non-source cell has such a neighbour (the closed cell that last
+    /// lowered it), and `g` strictly falls, so the walk ends at a source.
+    pub fn trace_back(&self, t: &MoveTable, env: &Env, fx: &Fixed, end: usize) -> Vec<usize> {
+        let off = t.offsets();
+        let mut out = vec![end];
+        let (mut n, mut gn) = (end, self.g(end));
+        loop {
+            let m = t.moves(env, n);
+            let mut next = None;
+            for (k, &o) in off.iter().enumerate() {
+                if m & (1 << k) != 0 {
+                    let j = (n as isize + o) as usize;
+                    let gj = self.g(j);
+                    if gj != G_INF && gj + fx.cost(k) == gn {
+                        next = Some((j, gj));
+                        break;
+                    }
+                }
+            }
+            match next {
+                Some((j, gj)) => {
+                    out.push(j);
+                    (n, gn) = (j, gj);
+                }
+                None => break,
+            }
+        }
+        out.reverse();
+        out
+    }
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+/// Runs `f` on this thread's kept scratch readied for `cells` padded cells, or on a fresh
+/// one for big maps (or if the kept one is in use further up the stack).
+pub fn with_scratch<R>(cells: usize, f: impl FnOnce(&mut Scratch) -> R) -> R {
+    if cells <= SCRATCH_KEEP_CELLS {
+        let mut f = Some(f);
+        let kept = SCRATCH.with(|s| {
+            s.try_borrow_mut().ok().map(|mut s| {
+                s.prepare(cells);
+                (f.take().expect("first use"))(&mut s)
+            })
+        });
+        if let Some(r) = kept {
+            return r;
+        }
+        let mut s = Scratch::default();
+        s.prepare(cells);
+        return (f.take().expect("not used yet"))(&mut s);
+    }
+    let mut s = Scratch::default();
+    s.prepare(cells);
+    f(&mut s)
+}
+
+/// One search's fixed inputs.
+pub struct Query<'a> {
+    /// The environment.
+    pub env: &'a Env,
+    /// Its move table.
+    pub table: &'a MoveTable,
+    /// Fixed-point costs.
+    pub fx: Fixed,
+    /// Padded cell of the goal.
+    pub goal: (u32, u32),
+    /// Subtracted from the octile heuristic (when the goal is reached through neighbours).
+    pub slack: u64,
+}
+
+impl Query<'_> {
+    /// The heuristic at padded cell `(x, y)`.
+    #[inline(always)]
+    pub fn h(&self, x: u32, y: u32) -> u64 {
+        self.fx.octile(x.abs_diff(self.goal.0), y.abs_diff(self.goal.1)).saturating_sub(self.slack)
+    }
+
+    /// Padded coordinates of padded index `p`.
+    #[inline(always)]
+    pub fn xy(&self, p: usize) -> (u32, u32) {
+        let (p, pw) = (p as u32, self.table.pw() as u32);
+        (p % pw, p / pw)
+    }
+}
+
+/// What a search found: the padded cells from a source to a target, the cost (fixed point,
+/// legs included) and the expansions.
+#[derive(Debug)]
+pub struct Found {
+    /// Padded indices, source first.
+    pub cells: Vec<usize>,
+    /// Total cost, fixed point.
+    pub cost: u64,
+    /// Nodes expanded.
+    pub expansions: u64,
+}
+
+/// Readies `s` for a search from `sources` (padded index, `g`) to the virtual goal node,
+/// reached from each target at its leg cost.
+pub fn seed(q: &Query<'_>, s: &mut Scratch, sources: &[(usize, u64)], targets: &[(usize, u64)]) {
+    let goal = s.goal();
+    s.lower(goal, G_INF - 1);
+    for &(t, _) in targets {
+        s.mark_target(t);
+    }
+    for &(p, g0) in sources {
+        if s.lower(p, g0) {
+            let (x, y) = q.xy(p);
+            s.queue.push(g0 + q.h(x, y), g0, p as u32);
+        }
+    }
+}
+
+/// Called when a target cell is expanded: offers the goal its leg.
+#[inline(never)]
+pub fn reach_goal(s: &mut Scratch, targets: &[(usize, u64)], p: usize, g: u64, goal_from: &mut usize) {
+    let leg = targets.iter().find(|t| t.0 == p).map_or(0, |t| t.1);
+    let goal = s.goal();
+    if s.lower(goal, g + leg) {
+        *goal_from = p;
+        s.queue.push(g + leg, g + leg, goal as u32);
+    }
+}
+
+/// Plain A* from `sources` to the virtual goal (see [`seed`]).
+///
+/// # Errors
+/// `NoPath` when the open list runs dry, `Timeout` once `budget` is exhausted.
+pub fn search(
+    q: &Query<'_>,
+    s: &mut Scratch,
+    sources: &[(usize, u64)],
+    targets: &[(usize, u64)],
+    budget: &Budget,
+) -> Result<Found, PlanError> {
+    seed(q, s, sources, targets);
+    let goal = s.goal();
+    let off = *q.table.offsets();
+    let mut goal_from = usize::MAX;
+    let mut expansions: u64 = 0;
+    loop {
+        let Some(node) = ({
+            let Scratch { queue, nodes, gen } = &mut *s;
+            let stamp = *gen << G_BITS;
+            queue.pop(|n| {
+                let w = nodes[n as usize];
+                if w & GEN_FIELD == stamp {
+                    w & G_MASK
+                } else {
+                    G_INF
+                }
+            })
+        }) else {
+            break;
+        };
+        let p = node as usize;
+        if p == goal {
+            let cells = s.trace_back(q.table, q.env, &q.fx, goal_from);
+            return Ok(Found { cells, cost: s.g(goal), expansions });
+        }
+        let w = s.close(p);
+        if w & CLOSED != 0 {
+            continue;
+        }
+        let g = w & G_MASK;
+        expansions += 1;
+        if expansions & (POLL_INTERVAL - 1) == 0 && budget.exhausted() {
+            return Err(budget.timeout(expansions));
+        }
+        if w & TARGET != 0 {
+            reach_goal(s, targets, p, g, &mut goal_from);
+        }
+        let m = q.table.moves(q.env, p);
+        let (x, y) = q.xy(p);
+        for k in 0..8 {
+            if m & (1 << k) != 0 {
+                let j = (p as isize + off[k]) as usize;
+                let ng = g + q.fx.cost(k);
+                if s.lower(j, ng) {
+                    let (dx, dy, _) = MOVES[k];
+                    let h = q.h(x.wrapping_add(dx as u32), y.wrapping_add(dy as u32));
+                    s.queue.push(ng + h, ng, j as u32);
+                }
+            }
+        }
+    }
+    Err(PlanError::NoPath(format!("the goal is not reachable ({expansions} cells explored)")))
+}
