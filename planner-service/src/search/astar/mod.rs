@@ -34,8 +34,8 @@
 //! # Data structures
 //! Integer fixed-point costs, one `u64` of search state per cell (its `g`, a generation
 //! stamp and two flags; no parent pointer) over the grid padded by a one-cell blocked
-//! frame, so that neighbours need no bounds checks; a monotone radix heap on `f` with ties
-//! broken toward the larger `g` ([`queue`]); stale entries skipped on pop; no hash maps.
+//! frame, so that neighbours need no bounds checks; a circular bucket queue on `f`, exact,
+//! with ties broken toward the larger `g` ([`queue`]); stale entries skipped on pop; no hash maps.
 //! The array is kept per thread and reused across queries for maps of up to
 //! [`SCRATCH_KEEP_CELLS`] cells (the generation stamp makes reuse O(1)); bigger maps get a
 //! fresh array that is freed when the query ends. The budget is polled every
@@ -107,7 +107,7 @@ impl GridAstar {
         }
         let cells = t.pw() * t.ph();
         let q = Query { env, table: t, fx: Fixed::for_cells(cells), goal: ((goal.0 + 1) as u32, (goal.1 + 1) as u32), slack: 0 };
-        with_scratch(cells, |s: &mut Scratch| {
+        with_scratch(cells, &q.fx, |s: &mut Scratch| {
             let f = plain::search(&q, s, &[(ps, 0)], &[(pg, 0)], budget)?;
             Ok(CellPath {
                 cells: f.cells.iter().map(|&p| t.cell(p)).collect(),
@@ -191,7 +191,7 @@ impl Planner for GridAstar {
         let q = Query { env, table: t, fx, goal: ((gc.0 + 1) as u32, (gc.1 + 1) as u32), slack };
         let fixed = |v: &[(usize, f64)]| v.iter().map(|&(p, c)| (p, fx.from_cells(c))).collect::<Vec<_>>();
         let (seeds, targets) = (fixed(&seeds), fixed(&targets));
-        let found = with_scratch(cells, |s: &mut Scratch| plain::search(&q, s, &seeds, &targets, budget))?;
+        let found = with_scratch(cells, &q.fx, |s: &mut Scratch| plain::search(&q, s, &seeds, &targets, budget))?;
         let mut path = Vec::with_capacity(found.cells.len() + 2);
         path.push(start);
         for p in found.cells {

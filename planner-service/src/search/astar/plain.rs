@@ -47,7 +47,8 @@ impl Fixed {
     /// stays below [`G_INF`].
     pub fn for_cells(cells: usize) -> Self {
         let bound = (1.5 * cells as f64 + 8.0).log2().ceil() as u32;
-        let shift = (G_BITS - 1).saturating_sub(bound).min(32);
+        // At least 2^16 per cell (any map that fits in memory leaves far more).
+        let shift = (G_BITS - 1).saturating_sub(bound).clamp(16, 32);
         let one = 1u64 << shift;
         Fixed { one, diag: (std::f64::consts::SQRT_2 * one as f64).round() as u64 }
     }
@@ -90,8 +91,9 @@ pub struct Scratch {
 }
 
 impl Scratch {
-    /// Readies the array for `cells` padded cells and a new generation.
-    fn prepare(&mut self, cells: usize) {
+    /// Readies the array for `cells` padded cells and a new generation, and the queue for
+    /// costs `fx`.
+    fn prepare(&mut self, cells: usize, fx: &Fixed) {
         let n = cells + 1;
         if self.nodes.len() != n {
             self.nodes = vec![0; n];
@@ -102,7 +104,7 @@ impl Scratch {
             self.gen = 0;
         }
         self.gen += 1;
-        self.queue.clear();
+        self.queue.clear(fx.one);
     }
 
     /// The stamp of this generation.
@@ -139,22 +141,7 @@ impl Scratch {
     #[inline(always)]
     pub fn lower(&mut self, i: usize, ng: u64) -> bool {
         let stamp = self.stamp();
-        let w = self.nodes[i];
-        let (g, keep) = if w & GEN_FIELD == stamp { (w & G_MASK, w & (TARGET | CLOSED)) } else { (G_INF, 0) };
-        if ng < g {
-            self.nodes[i] = stamp | keep | ng;
-            true
-        } else {
-            false
-        }
-    }
-
-    /// Closes node `i` (reached in this generation); returns its word as it was.
-    #[inline(always)]
-    fn close(&mut self, i: usize) -> u64 {
-        let w = self.nodes[i];
-        self.nodes[i] = w | CLOSED;
-        w
+        lower_word(&mut self.nodes, stamp, i, ng)
     }
 
     /// The cells from a source to `end` (padded indices), found by stepping to any
@@ -195,14 +182,14 @@ thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
 }
 
-/// Runs `f` on this thread's kept scratch readied for `cells` padded cells, or on a fresh
-/// one for big maps (or if the kept one is in use further up the stack).
-pub fn with_scratch<R>(cells: usize, f: impl FnOnce(&mut Scratch) -> R) -> R {
+/// Runs `f` on this thread's kept scratch readied for `cells` padded cells and costs `fx`,
+/// or on a fresh one for big maps (or if the kept one is in use further up the stack).
+pub fn with_scratch<R>(cells: usize, fx: &Fixed, f: impl FnOnce(&mut Scratch) -> R) -> R {
     if cells <= SCRATCH_KEEP_CELLS {
         let mut f = Some(f);
         let kept = SCRATCH.with(|s| {
             s.try_borrow_mut().ok().map(|mut s| {
-                s.prepare(cells);
+                s.prepare(cells, fx);
                 (f.take().expect("first use"))(&mut s)
             })
         });
@@ -210,11 +197,11 @@ pub fn with_scratch<R>(cells: usize, f: impl FnOnce(&mut Scratch) -> R) -> R {
             return r;
         }
         let mut s = Scratch::default();
-        s.prepare(cells);
+        s.prepare(cells, fx);
         return (f.take().expect("not used yet"))(&mut s);
     }
     let mut s = Scratch::default();
-    s.prepare(cells);
+    s.prepare(cells, fx);
     f(&mut s)
 }
 
@@ -286,6 +273,20 @@ pub fn reach_goal(s: &mut Scratch, targets: &[(usize, u64)], p: usize, g: u64, g
     }
 }
 
+/// Lowers `g` of `nodes[j]` (a word of generation `stamp`, or stale) to `ng` if that is an
+/// improvement, keeping its flags; returns whether it was.
+#[inline(always)]
+fn lower_word(nodes: &mut [u64], stamp: u64, j: usize, ng: u64) -> bool {
+    let w = nodes[j];
+    let (g, keep) = if w & GEN_FIELD == stamp { (w & G_MASK, w & (TARGET | CLOSED)) } else { (G_INF, 0) };
+    if ng < g {
+        nodes[j] = stamp | keep | ng;
+        true
+    } else {
+        false
+    }
+}
+
 /// Plain A* from `sources` to the virtual goal (see [`seed`]).
 ///
 /// # Errors
@@ -300,20 +301,19 @@ pub fn search(
     seed(q, s, sources, targets);
     let goal = s.goal();
     let off = *q.table.offsets();
+    let (one, diag) = (q.fx.one, q.fx.diag);
+    let stamp = s.stamp();
     let mut goal_from = usize::MAX;
     let mut expansions: u64 = 0;
     loop {
-        let Some(node) = ({
-            let Scratch { queue, nodes, gen } = &mut *s;
-            let stamp = *gen << G_BITS;
-            queue.pop(|n| {
-                let w = nodes[n as usize];
-                if w & GEN_FIELD == stamp {
-                    w & G_MASK
-                } else {
-                    G_INF
-                }
-            })
+        let Scratch { queue, nodes, .. } = &mut *s;
+        let Some(node) = queue.pop(|n| {
+            let w = nodes[n as usize];
+            if w & GEN_FIELD == stamp {
+                w & G_MASK
+            } else {
+                G_INF
+            }
         }) else {
             break;
         };
@@ -322,10 +322,11 @@ pub fn search(
             let cells = s.trace_back(q.table, q.env, &q.fx, goal_from);
             return Ok(Found { cells, cost: s.g(goal), expansions });
         }
-        let w = s.close(p);
+        let w = nodes[p];
         if w & CLOSED != 0 {
             continue;
         }
+        nodes[p] = w | CLOSED;
         let g = w & G_MASK;
         expansions += 1;
         if expansions & (POLL_INTERVAL - 1) == 0 && budget.exhausted() {
@@ -334,19 +335,31 @@ pub fn search(
         if w & TARGET != 0 {
             reach_goal(s, targets, p, g, &mut goal_from);
         }
+        let Scratch { queue, nodes, .. } = &mut *s;
         let m = q.table.moves(q.env, p);
         let (x, y) = q.xy(p);
-        for k in 0..8 {
-            if m & (1 << k) != 0 {
-                let j = (p as isize + off[k]) as usize;
-                let ng = g + q.fx.cost(k);
-                if s.lower(j, ng) {
-                    let (dx, dy, _) = MOVES[k];
-                    let h = q.h(x.wrapping_add(dx as u32), y.wrapping_add(dy as u32));
-                    s.queue.push(ng + h, ng, j as u32);
+        // The 8 moves unrolled, each with its constant offset index, cost and direction.
+        macro_rules! relax {
+            ($k:literal, $cost:expr) => {
+                if m & (1 << $k) != 0 {
+                    let j = (p as isize + off[$k]) as usize;
+                    let ng = g + $cost;
+                    if lower_word(nodes, stamp, j, ng) {
+                        let (dx, dy, _) = MOVES[$k];
+                        let h = q.h(x.wrapping_add(dx as u32), y.wrapping_add(dy as u32));
+                        queue.push(ng + h, ng, j as u32);
+                    }
                 }
-            }
+            };
         }
+        relax!(0, one);
+        relax!(1, one);
+        relax!(2, one);
+        relax!(3, one);
+        relax!(4, diag);
+        relax!(5, diag);
+        relax!(6, diag);
+        relax!(7, diag);
     }
     Err(PlanError::NoPath(format!("the goal is not reachable ({expansions} cells explored)")))
 }
