@@ -1,6 +1,7 @@
 //! Grid A* against the Moving AI benchmark: every row of every `.scen` file in the benchmark
 //! folder (4560 rows) must come out at the file's optimal length (sqrt(2) diagonals, no
-//! corner cutting), and every path must pass the independent [`path_check`].
+//! corner cutting), and every path must pass the independent [`path_check`], with both
+//! searches ([`GridSearch::Plain`] and [`GridSearch::JumpPoint`], the default).
 //!
 //! Tolerance: 1e-3 cells on every row, as the issue asks, and also half a unit of the last
 //! printed digit (+1e-6) per row. The MAPF files print 8 decimals; `den312d.map.scen` prints
@@ -14,7 +15,7 @@ use planner_service::collision::Env;
 use planner_service::geom::Pose;
 use planner_service::grid::load::{movingai::load_movingai, scen::load_scen};
 use planner_service::path_check::{check_path, PathContract};
-use planner_service::search::astar::GridAstar;
+use planner_service::search::astar::{GridAstar, GridSearch};
 use planner_service::search::{Budget, Planner, Problem, RobotModel};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -40,7 +41,7 @@ fn every_scenario_row_has_the_optimal_length_and_a_valid_path() {
         .collect();
     scens.sort();
     assert_eq!(scens.len(), 9, "expected the 9 scenario files in {}", dir.display());
-    let planner = GridAstar::default();
+    let planners = [GridAstar { search: GridSearch::Plain }, GridAstar { search: GridSearch::JumpPoint }];
     let mut rows = 0usize;
     let mut worst = 0.0f64;
     for scen_path in &scens {
@@ -66,7 +67,8 @@ fn every_scenario_row_has_the_optimal_length_and_a_valid_path() {
                 goal: Pose::new(gx, gy, 0.0),
                 robot: RobotModel { radius_m: 0.0, min_turning_radius_m: 1.0 },
             };
-            let where_ = format!("{}:{}", scen_path.display(), e.line);
+            for planner in &planners {
+            let where_ = format!("{}:{} ({:?})", scen_path.display(), e.line, planner.search);
             let sol = planner
                 .plan(&problem, &env, &Budget::unlimited())
                 .unwrap_or_else(|err| panic!("{where_}: {err}"));
@@ -87,6 +89,7 @@ fn every_scenario_row_has_the_optimal_length_and_a_valid_path() {
                 allow_unknown: false,
             };
             check_path(env.grid(), &sol.path, &contract).unwrap_or_else(|err| panic!("{where_}: {err}"));
+            }
             rows += 1;
         }
     }

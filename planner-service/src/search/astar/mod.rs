@@ -40,6 +40,7 @@
 //! [`SCRATCH_KEEP_CELLS`] cells (the generation stamp makes reuse O(1)); bigger maps get a
 //! fresh array that is freed when the query ends. The budget is polled every
 //! [`POLL_INTERVAL`] expansions. The search loop is [`plain`].
+mod jps;
 mod moves;
 mod plain;
 mod queue;
@@ -54,9 +55,41 @@ use crate::geom::{self, Pose};
 use moves::{table_for, MoveTable};
 use plain::{with_scratch, Fixed, Query, Scratch};
 
-/// Grid A* parameters (none yet: the costs, connectivity and heuristic are fixed).
+/// Which search runs the queries (both exact A* on the same graph, costs and heuristic).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum GridSearch {
+    /// Jump point search ([`jps`]) when the robot's radius is 0, plain A* otherwise (jump
+    /// point search needs moves decided by cell passability alone).
+    #[default]
+    JumpPoint,
+    /// Plain A* for every radius: every passable neighbour of an expanded cell is relaxed
+    /// ([`plain`]).
+    Plain,
+}
+
+/// Grid A* parameters: which search (the costs, connectivity and heuristic are fixed).
 #[derive(Debug, Clone, Default)]
-pub struct GridAstar {}
+pub struct GridAstar {
+    /// The search; the default is [`GridSearch::JumpPoint`].
+    pub search: GridSearch,
+}
+
+/// The search to run for `search` and radius `r`.
+fn run(
+    search: GridSearch,
+    r: f64,
+    q: &Query<'_>,
+    s: &mut Scratch,
+    sources: &[(usize, u64)],
+    targets: &[(usize, u64)],
+    budget: &Budget,
+) -> Result<plain::Found, PlanError> {
+    if search == GridSearch::JumpPoint && r == 0.0 {
+        jps::search(q, s, sources, targets, budget)
+    } else {
+        plain::search(q, s, sources, targets, budget)
+    }
+}
 
 /// A path through cell centres, as [`GridAstar::search_cells`] returns it.
 #[derive(Debug, Clone, PartialEq)]
@@ -108,7 +141,7 @@ impl GridAstar {
         let cells = t.pw() * t.ph();
         let q = Query { env, table: t, fx: Fixed::for_cells(cells), goal: ((goal.0 + 1) as u32, (goal.1 + 1) as u32), slack: 0 };
         with_scratch(cells, &q.fx, |s: &mut Scratch| {
-            let f = plain::search(&q, s, &[(ps, 0)], &[(pg, 0)], budget)?;
+            let f = run(self.search, radius_m, &q, s, &[(ps, 0)], &[(pg, 0)], budget)?;
             Ok(CellPath {
                 cells: f.cells.iter().map(|&p| t.cell(p)).collect(),
                 cost_cells: q.fx.to_cells(f.cost),
@@ -191,7 +224,7 @@ impl Planner for GridAstar {
         let q = Query { env, table: t, fx, goal: ((gc.0 + 1) as u32, (gc.1 + 1) as u32), slack };
         let fixed = |v: &[(usize, f64)]| v.iter().map(|&(p, c)| (p, fx.from_cells(c))).collect::<Vec<_>>();
         let (seeds, targets) = (fixed(&seeds), fixed(&targets));
-        let found = with_scratch(cells, &q.fx, |s: &mut Scratch| plain::search(&q, s, &seeds, &targets, budget))?;
+        let found = with_scratch(cells, &q.fx, |s: &mut Scratch| run(self.search, r, &q, s, &seeds, &targets, budget))?;
         let mut path = Vec::with_capacity(found.cells.len() + 2);
         path.push(start);
         for p in found.cells {
@@ -340,15 +373,24 @@ mod tests {
 
     #[test]
     fn the_budget_is_polled() {
-        let g = OccupancyGrid::free(300, 300, 1.0, (0.0, 0.0)).unwrap();
-        let mut g = g;
+        // A wall with a gap at the far end, and a lattice of pillars (a jump point at
+        // every pillar) so that jump point search too needs thousands of expansions.
+        let mut g = OccupancyGrid::free(300, 300, 1.0, (0.0, 0.0)).unwrap();
         for y in 0..299 {
             g.set(150, y, 100);
+        }
+        for y in (1..300).step_by(3) {
+            for x in (1..300).step_by(3) {
+                g.set(x, y, 100);
+            }
         }
         let env = Env::new(Arc::new(g), false);
         let cancel = Arc::new(std::sync::atomic::AtomicBool::new(true));
         let b = Budget::unlimited().with_cancel(cancel);
-        let e = GridAstar::default().plan(&problem((0.5, 0.5), (299.5, 0.5), 0.0), &env, &b).unwrap_err();
-        assert!(matches!(e, PlanError::Timeout { expansions, .. } if expansions == POLL_INTERVAL));
+        for search in [GridSearch::Plain, GridSearch::JumpPoint] {
+            let r = GridAstar { search }.plan(&problem((0.5, 0.5), (299.5, 0.5), 0.0), &env, &b);
+            let ok = matches!(r, Err(PlanError::Timeout { expansions, .. }) if expansions == POLL_INTERVAL);
+            assert!(ok, "{search:?}: {:?}", r.map(|s| s.expansions));
+        }
     }
 }

@@ -3,8 +3,9 @@
 //! Costs are integers in fixed point ([`Fixed`]: a cardinal move `2^shift`, a diagonal
 //! `round(sqrt(2) * 2^shift)`), so that sums are exact, `f` values that tie do so exactly,
 //! and the octile heuristic in the same units is exactly consistent. A cell's search
-//! state is one `u64` ([`Scratch`]): its `g`, a generation stamp (a new query invalidates
-//! every cell in O(1)) and two flags. There is no parent pointer: with exact integer `g`
+//! state is one `u64` ([`Scratch`]): a generation stamp (a new query invalidates every
+//! cell in O(1)), its `g` and a closed flag, laid out so that "is `ng` better than what
+//! the cell holds, or is the cell from an older query" is one subtraction and one compare. There is no parent pointer: with exact integer `g`
 //! a cell's predecessor is any neighbour it can be reached from whose `g` plus the move's
 //! cost equals its own ([`Scratch::trace_back`]).
 use super::moves::{MoveTable, MOVES};
@@ -21,16 +22,21 @@ pub const POLL_INTERVAL: u64 = 1024;
 /// 2^21 cells, 16 MiB.
 pub const SCRATCH_KEEP_CELLS: usize = 1 << 21;
 
-// A cell's word: g in the low G_BITS, then the generation, then two flags.
+// A cell's word: the generation in the top GEN_BITS, then g (G_BITS), then one spare bit
+// and the closed flag. `word - stamp` is below 2^GEN_SHIFT exactly when the word is of the
+// current generation (older ones, 0 included, wrap around to huge values), and then it is
+// `g << 2 | flags`.
 const G_BITS: u32 = 54;
-const G_MASK: u64 = (1 << G_BITS) - 1;
-const GEN_BITS: u32 = 8;
-const GEN_FIELD: u64 = ((1 << GEN_BITS) - 1) << G_BITS;
+const GEN_SHIFT: u32 = G_BITS + 2;
+const GEN_BITS: u32 = 64 - GEN_SHIFT;
 const MAX_GEN: u64 = (1 << GEN_BITS) - 1;
 /// `g` of a cell not reached yet.
-pub const G_INF: u64 = G_MASK;
-const TARGET: u64 = 1 << 62;
-const CLOSED: u64 = 1 << 63;
+pub const G_INF: u64 = (1 << G_BITS) - 1;
+/// The closed flag of a node word.
+pub const CLOSED: u64 = 1;
+const FLAGS: u64 = 3;
+/// Parent of a source.
+pub const NO_PARENT: u32 = u32::MAX;
 
 /// Fixed-point move costs for one map.
 #[derive(Debug, Clone, Copy)]
@@ -88,6 +94,9 @@ pub struct Scratch {
     nodes: Vec<u64>,
     /// The open list.
     pub queue: Queue,
+    /// Parent of each cell, for jump point search only (read only along the found path,
+    /// so it needs no reset).
+    parents: Vec<u32>,
 }
 
 impl Scratch {
@@ -107,18 +116,28 @@ impl Scratch {
         self.queue.clear(fx.one);
     }
 
+    /// The node words, the open list, the parents (sized to the nodes) and the stamp, for
+    /// a search loop.
+    pub fn parts(&mut self) -> (&mut [u64], &mut Queue, &mut [u32], u64) {
+        if self.parents.len() != self.nodes.len() {
+            self.parents = vec![NO_PARENT; self.nodes.len()];
+        }
+        let stamp = self.stamp();
+        (&mut self.nodes, &mut self.queue, &mut self.parents, stamp)
+    }
+
     /// The stamp of this generation.
     #[inline(always)]
     fn stamp(&self) -> u64 {
-        self.gen << G_BITS
+        self.gen << GEN_SHIFT
     }
 
     /// `g` of node `i` in this generation ([`G_INF`] if not reached).
     #[inline(always)]
     pub fn g(&self, i: usize) -> u64 {
-        let w = self.nodes[i];
-        if w & GEN_FIELD == self.stamp() {
-            w & G_MASK
+        let t = self.nodes[i].wrapping_sub(self.stamp());
+        if t < 1 << GEN_SHIFT {
+            t >> 2
         } else {
             G_INF
         }
@@ -130,14 +149,7 @@ impl Scratch {
         self.nodes.len() - 1
     }
 
-    /// Marks `i` a target (touching it in this generation).
-    fn mark_target(&mut self, i: usize) {
-        let g = self.g(i);
-        self.nodes[i] = self.stamp() | TARGET | g;
-    }
-
-    /// Lowers `g` of node `i` to `ng` if that is an improvement, keeping its flags;
-    /// returns whether it was.
+    /// Lowers `g` of node `i` to `ng` if that is an improvement; returns whether it was.
     #[inline(always)]
     pub fn lower(&mut self, i: usize, ng: u64) -> bool {
         let stamp = self.stamp();
@@ -246,14 +258,8 @@ pub struct Found {
     pub expansions: u64,
 }
 
-/// Readies `s` for a search from `sources` (padded index, `g`) to the virtual goal node,
-/// reached from each target at its leg cost.
-pub fn seed(q: &Query<'_>, s: &mut Scratch, sources: &[(usize, u64)], targets: &[(usize, u64)]) {
-    let goal = s.goal();
-    s.lower(goal, G_INF - 1);
-    for &(t, _) in targets {
-        s.mark_target(t);
-    }
+/// Queues the `sources` (padded index, `g`) of a search.
+pub fn seed(q: &Query<'_>, s: &mut Scratch, sources: &[(usize, u64)]) {
     for &(p, g0) in sources {
         if s.lower(p, g0) {
             let (x, y) = q.xy(p);
@@ -262,10 +268,17 @@ pub fn seed(q: &Query<'_>, s: &mut Scratch, sources: &[(usize, u64)], targets: &
     }
 }
 
-/// Called when a target cell is expanded: offers the goal its leg.
+/// The least and greatest padded index of the targets: a cheap first test of whether an
+/// expanded cell is one.
+pub fn target_range(targets: &[(usize, u64)]) -> (usize, usize) {
+    targets.iter().fold((usize::MAX, 0), |(lo, hi), t| (lo.min(t.0), hi.max(t.0)))
+}
+
+/// Called when a cell within the targets' range is expanded: if it is a target, offers the
+/// goal its leg.
 #[inline(never)]
 pub fn reach_goal(s: &mut Scratch, targets: &[(usize, u64)], p: usize, g: u64, goal_from: &mut usize) {
-    let leg = targets.iter().find(|t| t.0 == p).map_or(0, |t| t.1);
+    let Some(leg) = targets.iter().find(|t| t.0 == p).map(|t| t.1) else { return };
     let goal = s.goal();
     if s.lower(goal, g + leg) {
         *goal_from = p;
@@ -273,21 +286,28 @@ pub fn reach_goal(s: &mut Scratch, targets: &[(usize, u64)], p: usize, g: u64, g
     }
 }
 
-/// Lowers `g` of `nodes[j]` (a word of generation `stamp`, or stale) to `ng` if that is an
-/// improvement, keeping its flags; returns whether it was.
+/// Lowers `g` of `nodes[j]` to `ng` (`< G_INF`) if that is an improvement (or the word is
+/// from an older generation); returns whether it was. The word's flags are cleared: a
+/// consistent heuristic never improves a closed cell.
 #[inline(always)]
-fn lower_word(nodes: &mut [u64], stamp: u64, j: usize, ng: u64) -> bool {
+pub fn lower_word(nodes: &mut [u64], stamp: u64, j: usize, ng: u64) -> bool {
     let w = nodes[j];
-    let (g, keep) = if w & GEN_FIELD == stamp { (w & G_MASK, w & (TARGET | CLOSED)) } else { (G_INF, 0) };
-    if ng < g {
-        nodes[j] = stamp | keep | ng;
+    if (ng << 2 | FLAGS) < w.wrapping_sub(stamp) {
+        nodes[j] = stamp | ng << 2;
         true
     } else {
         false
     }
 }
 
-/// Plain A* from `sources` to the virtual goal (see [`seed`]).
+/// `g` of a word of the current generation.
+#[inline(always)]
+pub fn g_of_word(w: u64, stamp: u64) -> u64 {
+    w.wrapping_sub(stamp) >> 2
+}
+
+/// Plain A* from `sources` (padded index, `g`) to the virtual goal node, reached from each
+/// target at its leg cost.
 ///
 /// # Errors
 /// `NoPath` when the open list runs dry, `Timeout` once `budget` is exhausted.
@@ -298,23 +318,17 @@ pub fn search(
     targets: &[(usize, u64)],
     budget: &Budget,
 ) -> Result<Found, PlanError> {
-    seed(q, s, sources, targets);
+    seed(q, s, sources);
     let goal = s.goal();
     let off = *q.table.offsets();
     let (one, diag) = (q.fx.one, q.fx.diag);
     let stamp = s.stamp();
+    let (t_lo, t_hi) = target_range(targets);
     let mut goal_from = usize::MAX;
     let mut expansions: u64 = 0;
     loop {
         let Scratch { queue, nodes, .. } = &mut *s;
-        let Some(node) = queue.pop(|n| {
-            let w = nodes[n as usize];
-            if w & GEN_FIELD == stamp {
-                w & G_MASK
-            } else {
-                G_INF
-            }
-        }) else {
+        let Some(node) = queue.pop() else {
             break;
         };
         let p = node as usize;
@@ -327,12 +341,12 @@ pub fn search(
             continue;
         }
         nodes[p] = w | CLOSED;
-        let g = w & G_MASK;
+        let g = g_of_word(w, stamp);
         expansions += 1;
         if expansions & (POLL_INTERVAL - 1) == 0 && budget.exhausted() {
             return Err(budget.timeout(expansions));
         }
-        if w & TARGET != 0 {
+        if p >= t_lo && p <= t_hi {
             reach_goal(s, targets, p, g, &mut goal_from);
         }
         let Scratch { queue, nodes, .. } = &mut *s;

@@ -13,7 +13,7 @@
 //! times and spent a third of the search time doing so).
 //!
 //! `ties` is a stack: when a batch of equal keys moves in from a bucket, its largest `g`
-//! goes on top, and the only pushes onto the stack during an expansion are children of
+//! (kept in each entry to 1/256 cell, so that this reads no node state) goes on top, and the only pushes onto the stack during an expansion are children of
 //! the node just popped (larger `g` than it), so they pop first. Below the top of a batch
 //! the order is the batch's, not sorted (a full sort cost more time than the expansions it
 //! saved on the Moving AI set).
@@ -29,11 +29,13 @@ pub const BUCKETS: usize = 2048;
 const WIDTH_BITS: u32 = 9;
 const WORDS: usize = BUCKETS / 64;
 
-/// One queued node: its key and its padded index.
+/// One queued node: its key, its padded index and its `g` coarsened to 32 bits (for the
+/// tie-break only, so that entering a bucket reads no node state).
 #[derive(Debug, Clone, Copy)]
 struct Item {
     key: u64,
     node: u32,
+    g32: u32,
 }
 
 /// See the module docs.
@@ -50,9 +52,11 @@ pub struct Queue {
     bits: [u64; WORDS],
     /// Bit `w` set when `bits[w] != 0`.
     summary: u64,
-    overflow: BinaryHeap<Reverse<(u64, u32)>>,
-    /// `(g, node)` of the entries whose key is `last`.
-    ties: Vec<(u64, u32)>,
+    overflow: BinaryHeap<Reverse<(u64, u32, u32)>>,
+    /// The entries whose key is `last`.
+    ties: Vec<Item>,
+    /// `g >> g_shift` is an entry's `g32` (1/256 cell, saturating past 2^24 cells).
+    g_shift: u32,
 }
 
 impl Default for Queue {
@@ -66,6 +70,7 @@ impl Default for Queue {
             summary: 0,
             overflow: BinaryHeap::new(),
             ties: Vec::new(),
+            g_shift: 0,
         }
     }
 }
@@ -88,6 +93,7 @@ impl Queue {
         self.ties.clear();
         self.last = 0;
         self.shift = one.trailing_zeros() - WIDTH_BITS;
+        self.g_shift = one.trailing_zeros() - 8;
         // One bucket short of the full circle, so a key never shares `last`'s bucket from
         // a lap ahead.
         self.span = ((BUCKETS - 1) as u64) << self.shift;
@@ -99,36 +105,42 @@ impl Queue {
     }
 
     #[inline(always)]
-    fn put(&mut self, key: u64, node: u32) {
+    fn g32(&self, g: u64) -> u32 {
+        (g >> self.g_shift).min(u32::MAX as u64) as u32
+    }
+
+    #[inline(always)]
+    fn put(&mut self, key: u64, node: u32, g32: u32) {
         let b = self.index(key);
-        self.buckets[b].push(Item { key, node });
+        self.buckets[b].push(Item { key, node, g32 });
         self.bits[b / 64] |= 1 << (b % 64);
         self.summary |= 1 << (b / 64);
     }
 
-    /// Pushes `node` with key `key` and cost-so-far `g`. A key below the last popped one
-    /// (which a consistent heuristic never gives) is raised to it, so the order stays valid.
+    /// Pushes `node` with key `key` and cost-so-far `g` (both fixed point with the `one`
+    /// given to [`Queue::clear`]). A key below the last popped one (which a consistent
+    /// heuristic never gives) is raised to it, so the order stays valid.
     #[inline(always)]
     pub fn push(&mut self, key: u64, g: u64, node: u32) {
         debug_assert!(key >= self.last, "key {key} below the last popped {}", self.last);
         let key = key.max(self.last);
+        let g32 = self.g32(g);
         if key == self.last {
-            self.ties.push((g, node));
+            self.ties.push(Item { key, node, g32 });
         } else if key - self.last < self.span {
-            self.put(key, node);
+            self.put(key, node, g32);
         } else {
-            self.overflow.push(Reverse((key, node)));
+            self.overflow.push(Reverse((key, node, g32)));
         }
     }
 
-    /// Pops a node of least key (largest `g` among equals); `g_of` gives a node's current
-    /// `g` for entries moved into the tie stack.
+    /// Pops a node of least key (largest `g` among equals, to 1/256 cell).
     #[inline(always)]
-    pub fn pop(&mut self, g_of: impl Fn(u32) -> u64) -> Option<u32> {
-        if let Some((_, n)) = self.ties.pop() {
-            return Some(n);
+    pub fn pop(&mut self) -> Option<u32> {
+        if let Some(e) = self.ties.pop() {
+            return Some(e.node);
         }
-        self.refill(g_of)
+        self.refill()
     }
 
     /// The first non-empty bucket at or after `from`, circularly.
@@ -149,53 +161,58 @@ impl Queue {
     }
 
     #[inline(never)]
-    fn refill(&mut self, g_of: impl Fn(u32) -> u64) -> Option<u32> {
+    fn refill(&mut self) -> Option<u32> {
         loop {
             // Overflow entries that now fit the window move into the buckets.
-            while let Some(&Reverse((key, node))) = self.overflow.peek() {
+            while let Some(&Reverse((key, node, g32))) = self.overflow.peek() {
                 if key - self.last >= self.span {
                     break;
                 }
                 self.overflow.pop();
-                self.put(key, node);
+                self.put(key, node, g32);
             }
             let Some(b) = self.next_bucket(self.index(self.last)) else {
                 // Only overflow left (or nothing): jump to its least key.
-                let Reverse((key, _)) = *self.overflow.peek()?;
+                let Reverse((key, _, _)) = *self.overflow.peek()?;
                 self.last = key;
                 continue;
             };
-            let mut items = std::mem::take(&mut self.buckets[b]);
-            let least = items.iter().map(|e| e.key).min().unwrap_or(self.last);
-            self.last = least;
-            let mut top = (0u64, 0usize);
-            let mut kept = 0;
-            for i in 0..items.len() {
-                let Item { key, node } = items[i];
-                if key == least {
-                    let g = g_of(node);
-                    if g >= top.0 {
-                        top = (g, self.ties.len());
-                    }
-                    self.ties.push((g, node));
-                } else {
-                    items[kept] = items[i];
-                    kept += 1;
+            let items = &mut self.buckets[b];
+            let (mut least, mut most, mut top) = (u64::MAX, 0u64, 0usize);
+            for (i, e) in items.iter().enumerate() {
+                least = least.min(e.key);
+                most = most.max(e.key);
+                if e.g32 >= items[top].g32 {
+                    top = i;
                 }
             }
-            items.truncate(kept);
-            if kept == 0 {
+            self.last = least;
+            if least == most {
+                // The usual case: the whole bucket is one key and becomes the tie stack (the
+                // empty stack's vector becomes the bucket's).
+                std::mem::swap(items, &mut self.ties);
                 self.bits[b / 64] &= !(1 << (b % 64));
                 if self.bits[b / 64] == 0 {
                     self.summary &= !(1 << (b / 64));
                 }
+            } else {
+                let mut kept = 0;
+                for i in 0..items.len() {
+                    let e = items[i];
+                    if e.key == least {
+                        self.ties.push(e);
+                    } else {
+                        items[kept] = e;
+                        kept += 1;
+                    }
+                }
+                items.truncate(kept);
+                top = (0..self.ties.len()).fold(0, |t, i| if self.ties[i].g32 >= self.ties[t].g32 { i } else { t });
             }
-            // Give the vector back to keep its capacity (and any larger keys).
-            self.buckets[b] = items;
             // The batch pops its largest `g` first; that node's children go on top of it.
             let end = self.ties.len() - 1;
-            self.ties.swap(top.1, end);
-            return self.ties.pop().map(|(_, n)| n);
+            self.ties.swap(top, end);
+            return self.ties.pop().map(|e| e.node);
         }
     }
 }
@@ -210,12 +227,12 @@ mod tests {
     fn pops_in_key_order_larger_g_first_on_ties() {
         let mut q = Queue::default();
         q.clear(ONE);
-        let g = [0u64, 5, 3, 9, 1, 7];
+        let g = [0u64, 5, 3, 9, 1, 7].map(|g| g * ONE);
         for (n, k) in [(0u32, 10 * ONE), (1, 12 * ONE), (2, 12 * ONE), (3, 12 * ONE), (4, 40 * ONE), (5, 11 * ONE)] {
             q.push(k, g[n as usize], n);
         }
         let mut out = Vec::new();
-        while let Some(n) = q.pop(|n| g[n as usize]) {
+        while let Some(n) = q.pop() {
             out.push(n);
         }
         assert_eq!(out[0], 0);
@@ -223,7 +240,7 @@ mod tests {
         assert_eq!(out[2], 3, "largest g of the three keyed 12 first");
         assert_eq!(out[5], 4);
         q.clear(ONE);
-        assert!(q.pop(|_| 0).is_none());
+        assert!(q.pop().is_none());
     }
 
     #[test]
@@ -243,7 +260,7 @@ mod tests {
             let mut keys = vec![7 * one];
             q.push(keys[0], 0, 0);
             let mut popped = Vec::new();
-            while let Some(n) = q.pop(|_| 0) {
+            while let Some(n) = q.pop() {
                 let k = keys[n as usize];
                 popped.push(k);
                 if keys.len() < 20000 {
