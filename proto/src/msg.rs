@@ -238,6 +238,78 @@ pub struct PlanResponse {
     pub expansions: u64,
 }
 
+/// nomopp extension: the driving direction on a path, per pose (see
+/// [`PlanResponseExt::directions`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Direction {
+    /// Driving forward: the heading points along the travel.
+    #[default]
+    Forward,
+    /// Driving backward: the heading points against the travel.
+    Reverse,
+}
+
+/// nomopp extension of [`PlanRequest`]: reverse driving for `hybrid_astar`. Off unless
+/// `enabled`; each number defaults as documented here.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ReverseMotion {
+    /// Whether the robot may drive backward. Default false.
+    #[serde(default)]
+    pub enabled: bool,
+    /// Cost multiplier of a metre driven backward, at least 1. Default
+    /// [`ReverseMotion::DEFAULT_PENALTY`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub penalty: Option<f64>,
+    /// Extra cost of each change between forward and backward, metres, at least 0.
+    /// Default [`ReverseMotion::DEFAULT_SWITCH_PENALTY_M`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub switch_penalty_m: Option<f64>,
+}
+
+impl ReverseMotion {
+    /// Default reverse multiplier: 2, Nav2 Smac's `reverse_penalty`.
+    pub const DEFAULT_PENALTY: f64 = 2.0;
+    /// Default cost of a direction switch: 1 m.
+    pub const DEFAULT_SWITCH_PENALTY_M: f64 = 1.0;
+
+    /// The multiplier with its default applied.
+    pub fn penalty(&self) -> f64 {
+        self.penalty.unwrap_or(Self::DEFAULT_PENALTY)
+    }
+    /// The switch penalty with its default applied.
+    pub fn switch_penalty_m(&self) -> f64 {
+        self.switch_penalty_m.unwrap_or(Self::DEFAULT_SWITCH_PENALTY_M)
+    }
+}
+
+/// A [`PlanRequest`] with the nomopp extensions that its v1 shape has no room for. On the
+/// wire it is the same JSON object with one more optional field, so a v1 client's request
+/// decodes as this with `reverse` absent, and a v1 service reading this ignores it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanRequestExt {
+    /// The v1 request.
+    #[serde(flatten)]
+    pub base: PlanRequest,
+    /// Reverse driving (absent: forward only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reverse: Option<ReverseMotion>,
+}
+
+/// A [`PlanResponse`] with the nomopp extensions. On the wire it is the same JSON object
+/// with one more optional field: a v1 client ignores it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanResponseExt {
+    /// The v1 response.
+    #[serde(flatten)]
+    pub base: PlanResponse,
+    /// One per pose of `path`: the direction driven from that pose to the next (the last
+    /// pose repeats the last segment's). Absent: every segment is driven forward, as in
+    /// v1. Present only when some segment is driven backward.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub directions: Option<Vec<Direction>>,
+}
+
 /// Action of a [`Replan`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -309,6 +381,40 @@ mod tests {
         assert!(r.track);
         assert_eq!(r.robot.radius_m(), RobotParams::DEFAULT_RADIUS_M);
         assert_eq!(r.time_limit_s, None);
+    }
+
+    #[test]
+    fn the_extensions_are_v1_compatible() {
+        let v1 = r#"{"map_id":"m","start":{"x":1,"y":2,"theta":0},"goal":{"x":3,"y":4,"theta":1}}"#;
+        let ext: PlanRequestExt = serde_json::from_str(v1).unwrap();
+        assert_eq!(ext.reverse, None);
+        assert_eq!(ext.base, serde_json::from_str::<PlanRequest>(v1).unwrap());
+        let with = r#"{"map_id":"m","start":{"x":1,"y":2,"theta":0},"goal":{"x":3,"y":4,"theta":1},"reverse":{"enabled":true}}"#;
+        let ext: PlanRequestExt = serde_json::from_str(with).unwrap();
+        let rev = ext.reverse.unwrap();
+        assert!(rev.enabled);
+        assert_eq!(rev.penalty(), ReverseMotion::DEFAULT_PENALTY);
+        // A v1 reader ignores the extension.
+        assert_eq!(serde_json::from_str::<PlanRequest>(with).unwrap(), ext.base);
+        let resp = PlanResponseExt {
+            base: PlanResponse {
+                plan_id: "p".into(),
+                robot_id: "r".into(),
+                map_id: "m".into(),
+                planner: "hybrid_astar".into(),
+                path: vec![Pose::new(0.0, 0.0, 0.0), Pose::new(-0.1, 0.0, 0.0)],
+                length: 0.1,
+                planning_time_s: 0.0,
+                expansions: 1,
+            },
+            directions: Some(vec![Direction::Reverse, Direction::Reverse]),
+        };
+        let text = serde_json::to_string(&resp).unwrap();
+        assert!(text.contains(r#""directions":["reverse","reverse"]"#), "{text}");
+        assert_eq!(serde_json::from_str::<PlanResponse>(&text).unwrap(), resp.base);
+        assert_eq!(serde_json::from_str::<PlanResponseExt>(&text).unwrap(), resp);
+        let forward = PlanResponseExt { directions: None, ..resp };
+        assert!(!serde_json::to_string(&forward).unwrap().contains("directions"));
     }
 
     #[test]

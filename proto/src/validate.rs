@@ -5,7 +5,7 @@
 //! numbers, angles in (-pi, pi], sizes under [`Limits`]) or an `invalid_request` [`Error`]
 //! whose message names the field.
 use crate::error::Error;
-use crate::msg::{Map, Obstacle, PlanRequest, Pose, RobotState};
+use crate::msg::{Map, Obstacle, PlanRequest, PlanRequestExt, PlanResponseExt, PlannerKind, Pose, RobotState};
 use serde::de::DeserializeOwned;
 use std::f64::consts::PI;
 
@@ -210,10 +210,93 @@ pub fn decode_plan_request(bytes: &[u8], limits: &Limits) -> Result<PlanRequest,
     check_plan_request(decode_json(bytes, limits, "PlanRequest")?)
 }
 
+/// Checks an extended plan request: the v1 part as [`check_plan_request`], then the
+/// reverse options (penalty finite and at least 1, switch penalty finite and not negative;
+/// reverse only with `hybrid_astar`).
+pub fn check_plan_request_ext(mut r: PlanRequestExt) -> Result<PlanRequestExt, Error> {
+    r.base = check_plan_request(r.base)?;
+    if let Some(rev) = &r.reverse {
+        if let Some(p) = rev.penalty {
+            finite("reverse.penalty", p)?;
+            if p < 1.0 {
+                return Err(Error::invalid(format!("reverse.penalty must be at least 1, got {p}")));
+            }
+        }
+        if let Some(p) = rev.switch_penalty_m {
+            non_negative("reverse.switch_penalty_m", p)?;
+        }
+        if rev.enabled && r.base.planner != PlannerKind::HybridAstar {
+            return Err(Error::invalid(format!(
+                "reverse driving is only planned by hybrid_astar, not {}",
+                r.base.planner
+            )));
+        }
+    }
+    Ok(r)
+}
+
+/// Decodes and checks an extended PlanRequest payload.
+pub fn decode_plan_request_ext(bytes: &[u8], limits: &Limits) -> Result<PlanRequestExt, Error> {
+    check_plan_request_ext(decode_json(bytes, limits, "PlanRequest")?)
+}
+
+/// Checks an extended plan response (for clients): `directions`, when present, has one
+/// entry per pose of the path.
+pub fn check_plan_response_ext(r: &PlanResponseExt) -> Result<(), Error> {
+    if let Some(d) = &r.directions {
+        if d.len() != r.base.path.len() {
+            return Err(Error::invalid(format!(
+                "directions has {} entries for a path of {} poses",
+                d.len(),
+                r.base.path.len()
+            )));
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::ErrorCode;
+
+    #[test]
+    fn reverse_options_are_checked() {
+        let l = Limits::default();
+        let base = r#""map_id":"m","start":{"x":1,"y":2,"theta":7},"goal":{"x":0,"y":0,"theta":0}"#;
+        let ok = decode_plan_request_ext(format!("{{{base},\"reverse\":{{\"enabled\":true,\"penalty\":1.5}}}}").as_bytes(), &l).unwrap();
+        assert!(ok.reverse.unwrap().enabled);
+        assert!(ok.base.start.theta < PI, "the v1 part is checked (angle wrapped)");
+        let low = decode_plan_request_ext(format!("{{{base},\"reverse\":{{\"enabled\":true,\"penalty\":0.5}}}}").as_bytes(), &l);
+        assert!(low.unwrap_err().message.contains("reverse.penalty"));
+        let neg = decode_plan_request_ext(format!("{{{base},\"reverse\":{{\"switch_penalty_m\":-1}}}}").as_bytes(), &l);
+        assert!(neg.unwrap_err().message.contains("switch_penalty_m"));
+        let astar = decode_plan_request_ext(format!("{{{base},\"planner\":\"astar\",\"reverse\":{{\"enabled\":true}}}}").as_bytes(), &l);
+        assert!(astar.unwrap_err().message.contains("hybrid_astar"));
+        // Disabled reverse options are fine with any planner.
+        assert!(decode_plan_request_ext(format!("{{{base},\"planner\":\"astar\",\"reverse\":{{\"enabled\":false}}}}").as_bytes(), &l).is_ok());
+    }
+
+    #[test]
+    fn response_directions_match_the_path() {
+        use crate::msg::{Direction, PlanResponse};
+        let mut r = PlanResponseExt {
+            base: PlanResponse {
+                plan_id: "p".into(),
+                robot_id: "r".into(),
+                map_id: "m".into(),
+                planner: "hybrid_astar".into(),
+                path: vec![Pose::new(0.0, 0.0, 0.0); 3],
+                length: 0.0,
+                planning_time_s: 0.0,
+                expansions: 0,
+            },
+            directions: Some(vec![Direction::Forward; 3]),
+        };
+        assert!(check_plan_response_ext(&r).is_ok());
+        r.directions = Some(vec![Direction::Reverse; 2]);
+        assert!(check_plan_response_ext(&r).unwrap_err().message.contains("3 poses"));
+    }
 
     #[test]
     fn angles_wrap_into_the_half_open_interval() {
