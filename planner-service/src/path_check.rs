@@ -7,8 +7,15 @@
 //! the goal, consecutive poses are at most `2*resolution` apart, every straight segment
 //! keeps the robot's disc off blocked cells and inside the map; for car-like planners the
 //! curvature never exceeds `1/min_turning_radius` and headings follow the travel direction.
+//!
+//! Reverse driving (the nomopp extension, [`check_path_with_directions`]): a segment
+//! flagged [`Direction::Reverse`] must have its headings *against* its travel direction;
+//! an unflagged segment driven backward fails as a heading error. The curvature test skips
+//! the poses where the direction changes (a cusp: the robot stops and drives back along
+//! another arc, so three consecutive poses there need not lie on one drivable arc).
 use crate::geom::Pose;
 use crate::grid::OccupancyGrid;
+use nomopp_proto::msg::Direction;
 
 /// What a path must satisfy.
 #[derive(Debug, Clone, Copy)]
@@ -62,12 +69,32 @@ fn seg_square(a: (f64, f64), b: (f64, f64), x0: f64, y0: f64, s: f64) -> f64 {
     (0..4).map(|i| seg_seg_distance(a, b, c[i], c[(i + 1) % 4])).fold(f64::INFINITY, f64::min)
 }
 
-/// Checks `path` against `contract` on `grid`.
+/// Checks `path` against `contract` on `grid`, every segment driven forward.
 ///
 /// # Errors
 /// A message naming the first violated rule and the pose index.
 pub fn check_path(grid: &OccupancyGrid, path: &[Pose], contract: &PathContract) -> Result<(), String> {
+    check_path_with_directions(grid, path, None, contract)
+}
+
+/// Checks `path` against `contract` on `grid`, with `directions` (one per pose, the
+/// direction driven from that pose to the next; `None`: all forward).
+///
+/// # Errors
+/// A message naming the first violated rule and the pose index.
+pub fn check_path_with_directions(
+    grid: &OccupancyGrid,
+    path: &[Pose],
+    directions: Option<&[Direction]>,
+    contract: &PathContract,
+) -> Result<(), String> {
     let c = contract;
+    if let Some(d) = directions {
+        if d.len() != path.len() {
+            return Err(format!("{} directions for {} poses", d.len(), path.len()));
+        }
+    }
+    let reverse = |i: usize| directions.is_some_and(|d| d[i] == Direction::Reverse);
     let first = path.first().ok_or("empty path")?;
     let last = path.last().ok_or("empty path")?;
     if (first.x - c.start.x).hypot(first.y - c.start.y) > 1e-6 {
@@ -127,7 +154,9 @@ pub fn check_path(grid: &OccupancyGrid, path: &[Pose], contract: &PathContract) 
             }
         }
         if step > 1e-9 {
-            let dir = (q.y - p.y).atan2(q.x - p.x);
+            let travel = (q.y - p.y).atan2(q.x - p.x);
+            // The robot's heading: along the travel, or against it when driving backward.
+            let dir = if reverse(i) { travel + std::f64::consts::PI } else { travel };
             let off_p = nomopp_proto::validate::wrap_angle(p.theta - dir).abs();
             match c.max_curvature {
                 Some(k) => {
@@ -152,6 +181,9 @@ pub fn check_path(grid: &OccupancyGrid, path: &[Pose], contract: &PathContract) 
     }
     if let Some(k) = c.max_curvature {
         for i in 1..path.len().saturating_sub(1) {
+            if reverse(i - 1) != reverse(i) {
+                continue;
+            }
             let (a, b, d) = (path[i - 1], path[i], path[i + 1]);
             let ab = (b.x - a.x).hypot(b.y - a.y);
             let bd = (d.x - b.x).hypot(d.y - b.y);
@@ -210,6 +242,29 @@ mod tests {
         assert!(check_path(&g, &[s, mid], &contract(s, t, 0.1)).unwrap_err().contains("goal"));
         let bad = Pose::new(3.0, 1.0, 1.0);
         assert!(check_path(&g, &[s, bad, t], &contract(s, t, 0.1)).unwrap_err().contains("heading"));
+    }
+
+    #[test]
+    fn reverse_segments_pass_only_when_flagged() {
+        let g = OccupancyGrid::free(10, 10, 1.0, (0.0, 0.0)).unwrap();
+        // Backing up along x with the heading still along +x.
+        let path = [Pose::new(5.0, 5.0, 0.0), Pose::new(4.0, 5.0, 0.0), Pose::new(3.0, 5.0, 0.0)];
+        let c = contract(path[0], path[2], 0.1);
+        assert!(check_path(&g, &path, &c).unwrap_err().contains("heading"));
+        let back = [Direction::Reverse; 3];
+        assert!(check_path_with_directions(&g, &path, Some(&back), &c).is_ok());
+        // Flagging a forward segment as reverse fails too.
+        let fwd = [Pose::new(3.0, 5.0, 0.0), Pose::new(4.0, 5.0, 0.0)];
+        let c2 = contract(fwd[0], fwd[1], 0.1);
+        assert!(check_path_with_directions(&g, &fwd, Some(&back[..2]), &c2).is_err());
+        assert!(check_path_with_directions(&g, &fwd, Some(&back[..1]), &c2).unwrap_err().contains("directions"));
+        // A cusp: back up, then drive forward again on another line; curvature is not
+        // judged across it.
+        let cusp = [Pose::new(5.0, 5.0, 0.0), Pose::new(4.0, 5.0, 0.0), Pose::new(5.0, 5.0, 0.0)];
+        let mut c3 = contract(cusp[0], cusp[2], 0.1);
+        c3.max_curvature = Some(1.0);
+        let dirs = [Direction::Reverse, Direction::Forward, Direction::Forward];
+        assert!(check_path_with_directions(&g, &cusp, Some(&dirs), &c3).is_ok());
     }
 
     #[test]

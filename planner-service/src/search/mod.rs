@@ -12,7 +12,8 @@ pub mod rrt;
 use crate::collision::Env;
 use crate::error::PlanError;
 use crate::geom::Pose;
-use nomopp_proto::msg::PlannerKind;
+pub use nomopp_proto::msg::Direction;
+use nomopp_proto::msg::{PlannerKind, ReverseMotion};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -97,6 +98,9 @@ pub struct Solution {
     pub length_m: f64,
     /// Nodes expanded (popped from the open list) or samples drawn.
     pub expansions: u64,
+    /// With reverse driving: one per pose of `path`, the direction driven from it to the
+    /// next (the last pose repeats the last segment's). `None`: all forward.
+    pub directions: Option<Vec<Direction>>,
 }
 
 /// A planner: given a problem, an environment and a budget, a path or a typed failure.
@@ -134,6 +138,23 @@ pub fn check_endpoints(problem: &Problem, env: &Env) -> Result<(), PlanError> {
         return Err(PlanError::GoalBlocked { x: t.x, y: t.y });
     }
     Ok(())
+}
+
+/// The planner for a wire name and the request's reverse-driving extension
+/// ([`nomopp_proto::msg::PlanRequestExt::reverse`]): `hybrid_astar` with reverse driving
+/// when it is enabled, otherwise as [`planner_for`].
+///
+/// # Errors
+/// `Invalid` when reverse driving is enabled for a planner other than `hybrid_astar`.
+pub fn planner_with(kind: PlannerKind, reverse: Option<&ReverseMotion>) -> Result<Box<dyn Planner>, PlanError> {
+    match reverse.filter(|r| r.enabled) {
+        None => planner_for(kind),
+        Some(r) if kind == PlannerKind::HybridAstar => {
+            let params = hybrid_astar::HybridAstarParams { reverse: r.into(), ..Default::default() };
+            Ok(Box::new(hybrid_astar::HybridAstar::new(params)))
+        }
+        Some(_) => Err(PlanError::Invalid(format!("reverse driving is only planned by hybrid_astar, not {kind}"))),
+    }
 }
 
 /// The planner for a wire name, with default parameters.

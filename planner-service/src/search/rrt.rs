@@ -272,7 +272,7 @@ fn finish(g: &Grower, best: Option<(f64, usize, Vec<Pose>)>, samples: u64) -> Re
     match best {
         Some((_, id, tail)) => {
             let path = g.path_to(id, &tail);
-            Ok(Solution { length_m: path_length(&path), path, expansions: samples })
+            Ok(Solution { length_m: path_length(&path), path, expansions: samples, directions: None })
         }
         None => Err(PlanError::NoPath(format!("no path after {samples} samples"))),
     }

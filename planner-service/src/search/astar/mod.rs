@@ -199,7 +199,7 @@ impl Planner for GridAstar {
             path.dedup_by(|b, a| a.x == b.x && a.y == b.y);
             let mut path = geom::densify(&path, max_step);
             geom::headings_along_travel(&mut path);
-            Solution { length_m: geom::path_length(&path), path, expansions }
+            Solution { length_m: geom::path_length(&path), path, expansions, directions: None }
         };
         let (Some(sc), Some(gc)) = (grid.world_to_cell(start.x, start.y), grid.world_to_cell(goal.x, goal.y)) else {
             return Err(PlanError::Invalid("start or goal outside the map".into()));

@@ -1,11 +1,14 @@
 //! Analytic expansion: the shortest obstacle-free Dubins curve from a search node to the goal
-//! pose (dubins_paths crate, through [`dubins_path`]), cut into chord pieces and accepted only if every piece passes
-//! [`Env::segment_free`]. On success the search ends with this curve as the path's tail,
-//! which ends exactly at the goal pose.
+//! pose (dubins_paths crate, through [`dubins_path`]), or with reverse driving on the
+//! shortest Reeds-Shepp curve ([`reeds_shepp_path`]), cut into chord pieces and accepted
+//! only if every piece passes [`Env::segment_free`]. On success the search ends with this
+//! curve as the path's tail, which ends exactly at the goal pose.
 use super::motion::pieces_for;
 use crate::collision::Env;
 use crate::geom::{distance, drive_arc, Pose};
 use super::heuristic::dubins_path;
+use super::motion::Direction;
+use super::reeds_shepp::{reeds_shepp_path_weighted, Weights};
 use dubins_paths::SegmentType;
 
 /// How a Dubins shot is cut and checked.
@@ -78,6 +81,51 @@ pub fn dubins_shot(env: &Env, from: &Pose, goal: &Pose, spec: &ShotSpec) -> Opti
     Some(out)
 }
 
+/// The poses of the Reeds-Shepp curve of least cost under `weights` (with
+/// [`Weights::LENGTH`], the shortest) from `from` to `goal`, excluding `from` and ending
+/// exactly at `goal`, each with the direction driven to reach it, if every chord piece is
+/// collision free; `None` otherwise.
+pub fn reeds_shepp_shot(env: &Env, from: &Pose, goal: &Pose, spec: &ShotSpec, weights: &Weights) -> Option<Vec<(Pose, Direction)>> {
+    if distance(from, goal) < 1e-9 && crate::geom::angle_diff(from.theta, goal.theta).abs() < 1e-9 {
+        return Some(vec![(*goal, Direction::Forward)]);
+    }
+    let rho = spec.turning_radius_m;
+    let path = reeds_shepp_path_weighted(from, goal, rho, weights)?;
+    let r = spec.robot_radius_m;
+    let mut out: Vec<(Pose, Direction)> = Vec::new();
+    let mut seg_start = *from;
+    let mut prev = *from;
+    for seg in &path.segments {
+        let curvature = seg.turn / rho;
+        let dir = if seg.length_m < 0.0 { Direction::Reverse } else { Direction::Forward };
+        let n = pieces_for(seg.length_m.abs(), curvature, spec.max_piece_m, spec.max_chord_error_m);
+        for k in 1..=n {
+            let p = drive_arc(&seg_start, curvature, seg.length_m * k as f64 / n as f64);
+            if distance(&prev, &p) < 1e-9 {
+                continue;
+            }
+            if !env.segment_free(prev.x, prev.y, p.x, p.y, r) {
+                return None;
+            }
+            out.push((p, dir));
+            prev = p;
+        }
+        seg_start = drive_arc(&seg_start, curvature, seg.length_m);
+    }
+    // The computed end equals the goal up to rounding (checked by `reeds_shepp_path`):
+    // return the goal itself, and check the last piece as returned.
+    let before = if out.len() >= 2 { out[out.len() - 2].0 } else { *from };
+    let last = out.last_mut()?;
+    if distance(&last.0, goal) > 1e-5 {
+        return None;
+    }
+    last.0 = *goal;
+    if !env.segment_free(before.x, before.y, goal.x, goal.y, r) {
+        return None;
+    }
+    Some(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -100,6 +148,18 @@ mod tests {
             assert!(distance(&prev, p) <= 0.2 + 1e-12);
             prev = *p;
         }
+    }
+
+    #[test]
+    fn a_reeds_shepp_shot_backs_straight_up_to_a_goal_behind() {
+        let env = Env::new(Arc::new(OccupancyGrid::free(100, 100, 0.1, (0.0, 0.0)).unwrap()), false);
+        let from = Pose::new(6.0, 5.0, 0.0);
+        let goal = Pose::new(4.0, 5.0, 0.0);
+        let tail = reeds_shepp_shot(&env, &from, &goal, &spec(), &Weights::LENGTH).unwrap();
+        assert_eq!(tail.last().unwrap().0, goal);
+        assert!(tail.iter().all(|(_, d)| *d == Direction::Reverse));
+        let len: f64 = std::iter::once(from).chain(tail.iter().map(|t| t.0)).collect::<Vec<_>>().windows(2).map(|w| distance(&w[0], &w[1])).sum();
+        assert!((len - 2.0).abs() < 1e-9);
     }
 
     #[test]

@@ -1,14 +1,17 @@
 //! Hybrid-A*, the paper's global planner (MOHC-OPF, section III): A* over continuous poses
-//! `(x, y, theta)` of a forward-driving car-like robot, closed per discrete state
-//! (cell x heading bin), expanded with five steering arcs and finished by an analytic
-//! Dubins shot to the exact goal pose.
+//! `(x, y, theta)` of a car-like robot, closed per discrete state (cell x heading bin),
+//! expanded with five steering arcs and finished by an analytic Dubins shot to the exact
+//! goal pose. Optionally ([`ReverseParams`], off by default) the robot also drives backward:
+//! the five arcs driven in reverse join the expansion, the shot is a Reeds-Shepp curve and
+//! the heuristic uses the Reeds-Shepp distance instead of the Dubins one.
 //!
 //! # Modules
 //! - [`motion`]: the five steering primitives, their arc length and chord pieces.
 //! - [`node`]: nodes, state keys, the open list and the kept [`SearchTree`].
 //! - [`heuristic`]: Euclidean (paper eq. 5), Dubins, and the coarse 2-D obstacle distance
 //!   that also proves "no path" early.
-//! - [`analytic`]: the collision-checked Dubins shot to the goal.
+//! - [`analytic`]: the collision-checked Dubins (or Reeds-Shepp) shot to the goal.
+//! - [`reeds_shepp`]: shortest forward-and-backward curves.
 //!
 //! # Cost
 //! `f = g + w * h` with `g` the sum over primitives of `length * (1 + non_straight_penalty
@@ -16,12 +19,16 @@
 //! paper's SO term, eq. 1; DSO and DMO belong to local replanning). The penalties only add
 //! cost, so a heuristic below the remaining length stays below the remaining cost, and the
 //! weight `w` (default 1.5, weighted A*) bounds the path's cost by `w` times the optimum.
+//! With reverse driving, a backward primitive's length counts `penalty` times (>= 1) and
+//! each change of direction adds `switch_penalty_m` (Nav2 Smac's `reverse_penalty` and
+//! `change_penalty`); the Reeds-Shepp distance counts backward metres once, so it stays
+//! below the remaining cost too.
 //!
 //! # Budget and failures
 //! The budget is polled once after the 2-D search and then every `budget_check_interval`
 //! expansions (`Timeout` with the expansions done). `NoPath` comes from the 2-D search
 //! (start not connected to the goal for the disc: no 3-D expansion at all), from the
-//! `max_expansions` cap, or from an empty open list. Reverse driving is not implemented.
+//! `max_expansions` cap, or from an empty open list.
 //!
 //! # What is checked is what is returned
 //! Each primitive is cut into chord pieces (at most `2 * resolution`, at most
@@ -44,16 +51,42 @@ pub mod analytic;
 pub mod heuristic;
 pub mod motion;
 pub mod node;
+pub mod reeds_shepp;
 
 pub use heuristic::{Heuristic, ObstacleHeuristic};
-pub use motion::{MotionTable, Primitive, Steering};
+pub use motion::{Direction, MotionTable, Primitive, Steering};
 pub use node::{Node, NodeId, OpenEntry, SearchTree, StateKey};
 
 use super::{check_endpoints, Budget, Planner, Problem, Solution};
 use crate::collision::Env;
 use crate::error::PlanError;
 use crate::geom::{distance, path_length, Pose};
-use analytic::{dubins_shot, ShotSpec};
+use analytic::{dubins_shot, reeds_shepp_shot, ShotSpec};
+
+/// Reverse driving (off by default).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReverseParams {
+    /// Whether the robot may drive backward. Default false.
+    pub enabled: bool,
+    /// Cost multiplier of a backward metre, at least 1. Default 2 (Nav2 Smac's
+    /// `reverse_penalty`).
+    pub penalty: f64,
+    /// Extra cost of each change of direction, metres. Default 1.
+    pub switch_penalty_m: f64,
+}
+
+impl Default for ReverseParams {
+    fn default() -> Self {
+        let wire = nomopp_proto::msg::ReverseMotion::default();
+        ReverseParams { enabled: false, penalty: wire.penalty(), switch_penalty_m: wire.switch_penalty_m() }
+    }
+}
+
+impl From<&nomopp_proto::msg::ReverseMotion> for ReverseParams {
+    fn from(r: &nomopp_proto::msg::ReverseMotion) -> Self {
+        ReverseParams { enabled: r.enabled, penalty: r.penalty(), switch_penalty_m: r.switch_penalty_m() }
+    }
+}
 
 /// Hybrid-A* parameters. The defaults are the ones the benchmark was measured with.
 #[derive(Debug, Clone, PartialEq)]
@@ -97,6 +130,8 @@ pub struct HybridAstarParams {
     pub obstacle_grid_factor: usize,
     /// Poll the budget every this many expansions. Default 256.
     pub budget_check_interval: u64,
+    /// Reverse driving. Default off.
+    pub reverse: ReverseParams,
 }
 
 impl Default for HybridAstarParams {
@@ -114,12 +149,13 @@ impl Default for HybridAstarParams {
             heuristic_weight: 1.5,
             obstacle_grid_factor: 2,
             budget_check_interval: 256,
+            reverse: ReverseParams::default(),
         }
     }
 }
 
-/// The Hybrid-A* planner (wire name `"hybrid_astar"`). Forward motion only: reverse
-/// (Reeds-Shepp) is not implemented.
+/// The Hybrid-A* planner (wire name `"hybrid_astar"`). Forward only unless
+/// [`HybridAstarParams::reverse`] enables reverse driving.
 #[derive(Debug, Clone, Default)]
 pub struct HybridAstar {
     /// Its parameters.
@@ -137,6 +173,8 @@ pub struct SearchOutcome {
     pub goal_node: NodeId,
     /// The shot's poses after `goal_node`, ending at the goal pose.
     pub tail: Vec<Pose>,
+    /// The direction driven to reach each pose of `tail`.
+    pub tail_directions: Vec<Direction>,
     /// The primitives used.
     pub motion: MotionTable,
     /// The 2-D obstacle search from the goal.
@@ -171,6 +209,10 @@ impl HybridAstar {
         if p.analytic_interval == 0 || p.budget_check_interval == 0 || p.obstacle_grid_factor == 0 {
             return Err(PlanError::Invalid("intervals and the grid factor must be at least 1".into()));
         }
+        let rev = &p.reverse;
+        if !(rev.penalty.is_finite() && rev.penalty >= 1.0) || !ok(rev.switch_penalty_m) {
+            return Err(PlanError::Invalid("the reverse penalty must be at least 1 and the switch penalty not negative".into()));
+        }
         Ok(())
     }
 
@@ -193,7 +235,11 @@ impl HybridAstar {
         let res = grid.resolution();
         let rho = problem.robot.min_turning_radius_m;
         let radius = problem.robot.radius_m;
-        let motion = MotionTable::new(res, rho, p.heading_bins, p.primitive_length_m, p.max_chord_error_m)?;
+        let mut motion = MotionTable::new(res, rho, p.heading_bins, p.primitive_length_m, p.max_chord_error_m)?;
+        let reverse = p.reverse.enabled;
+        if reverse {
+            motion = motion.with_reverse();
+        }
         let (start, goal) = (problem.start, problem.goal);
 
         // 2. The 2-D search from the goal: proves early that no path exists.
@@ -211,6 +257,7 @@ impl HybridAstar {
             let lb = obstacle.lower_bound(q.x, q.y)?;
             Some(p.heuristic_weight * match p.heuristic {
                 Heuristic::Euclidean => distance(q, &goal),
+                Heuristic::DubinsAndObstacle if reverse => reeds_shepp::reeds_shepp_distance(q, &goal, rho).max(lb),
                 Heuristic::DubinsAndObstacle => heuristic::dubins_distance(q, &goal, rho).max(lb),
             })
         };
@@ -231,7 +278,14 @@ impl HybridAstar {
         let mut tree = SearchTree::default();
         let start_key = key_of(&start).ok_or(PlanError::OutOfBounds { which: "start", x: start.x, y: start.y })?;
         let h0 = heuristic(&start).unwrap_or(f64::INFINITY);
-        let id0 = tree.push_node(Node { pose: start, g: 0.0, parent: None, action: Steering::Straight, key: start_key });
+        let id0 = tree.push_node(Node {
+            pose: start,
+            g: 0.0,
+            parent: None,
+            action: Steering::Straight,
+            direction: Direction::Forward,
+            key: start_key,
+        });
         tree.best.insert(start_key, (0.0, id0));
         tree.open.push(OpenEntry { f: h0, g: 0.0, node: id0 });
 
@@ -255,7 +309,18 @@ impl HybridAstar {
             // 4a. Analytic expansion, more often near the goal.
             countdown = countdown.saturating_sub(1);
             if countdown == 0 {
-                if let Some(tail) = dubins_shot(env, &node.pose, &goal, &shot) {
+                let tail = if reverse {
+                    // The cheapest curve under the search's own reverse costs.
+                    let w = reeds_shepp::Weights {
+                        reverse: p.reverse.penalty,
+                        switch_m: p.reverse.switch_penalty_m,
+                        arriving_reverse: node.parent.map(|_| node.direction == Direction::Reverse),
+                    };
+                    reeds_shepp_shot(env, &node.pose, &goal, &shot, &w)
+                } else {
+                    dubins_shot(env, &node.pose, &goal, &shot).map(|t| t.into_iter().map(|q| (q, Direction::Forward)).collect())
+                };
+                if let Some(tail) = tail {
                     return Ok(self.finish(tree, entry.node, tail, expansions, motion, obstacle));
                 }
                 let h = (entry.f - entry.g) / p.heuristic_weight;
@@ -263,9 +328,9 @@ impl HybridAstar {
                 countdown = if every.is_finite() { (every as u32).clamp(1, p.analytic_interval) } else { p.analytic_interval };
             }
 
-            // 4b. The five primitives.
+            // 4b. The five primitives (ten with reverse driving).
             let parent_share = node.action.curvature_share();
-            for prim in &motion.primitives {
+            for prim in motion.all() {
                 let end = geom_end(&node.pose, prim);
                 let Some(key) = key_of(&end) else { continue };
                 if tree.closed.contains(&key) {
@@ -273,10 +338,17 @@ impl HybridAstar {
                 }
                 let share = prim.steering.curvature_share();
                 let mut cost = prim.length_m;
+                if prim.direction == Direction::Reverse {
+                    cost *= p.reverse.penalty;
+                }
                 if share != 0.0 {
                     cost += prim.length_m * p.non_straight_penalty;
                 }
                 cost += prim.length_m * p.steering_change_penalty * (share - parent_share).abs();
+                // A change of direction (the start may leave either way).
+                if node.parent.is_some() && prim.direction != node.direction {
+                    cost += p.reverse.switch_penalty_m;
+                }
                 let g = node.g + cost;
                 if tree.best.get(&key).is_some_and(|&(old, _)| old <= g) {
                     continue;
@@ -285,7 +357,14 @@ impl HybridAstar {
                     continue;
                 }
                 let Some(h) = heuristic(&end) else { continue };
-                let id = tree.push_node(Node { pose: end, g, parent: Some(entry.node), action: prim.steering, key });
+                let id = tree.push_node(Node {
+                    pose: end,
+                    g,
+                    parent: Some(entry.node),
+                    action: prim.steering,
+                    direction: prim.direction,
+                    key,
+                });
                 tree.best.insert(key, (g, id));
                 tree.open.push(OpenEntry { f: g + h, g, node: id });
             }
@@ -293,30 +372,43 @@ impl HybridAstar {
         Err(PlanError::NoPath(format!("search space exhausted after {expansions} expansions")))
     }
 
-    /// Builds the path from the tree chain to `goal_node` and the analytic tail.
+    /// Builds the path from the tree chain to `goal_node` and the analytic tail (each pose
+    /// with the direction driven to reach it).
     fn finish(
         &self,
         tree: SearchTree,
         goal_node: NodeId,
-        tail: Vec<Pose>,
+        tail: Vec<(Pose, Direction)>,
         expansions: u64,
         motion: MotionTable,
         obstacle: ObstacleHeuristic,
     ) -> SearchOutcome {
         let chain = tree.chain_to(goal_node);
         let mut path = vec![tree.node(chain[0]).pose];
+        // `arriving[i]`: the direction driven to reach `path[i + 1]`.
+        let mut arriving = Vec::new();
         for w in chain.windows(2) {
             let (from, to) = (tree.node(w[0]), tree.node(w[1]));
-            let prim = motion.primitives.iter().find(|q| q.steering == to.action).unwrap_or(&motion.primitives[2]);
+            let prim = motion.find(to.action, to.direction).unwrap_or(&motion.primitives[2]);
+            let before = path.len();
             path.extend(MotionTable::chord_poses(&from.pose, prim));
+            arriving.resize(arriving.len() + path.len() - before, to.direction);
         }
-        path.extend(tail.iter().copied());
+        path.extend(tail.iter().map(|t| t.0));
+        arriving.extend(tail.iter().map(|t| t.1));
+        let directions = arriving.contains(&Direction::Reverse).then(|| {
+            // Per pose, the direction leaving it; the last pose repeats the last segment's.
+            let mut d = arriving.clone();
+            d.push(arriving.last().copied().unwrap_or_default());
+            d
+        });
         let length_m = path_length(&path);
         SearchOutcome {
-            solution: Solution { path, length_m, expansions },
+            solution: Solution { path, length_m, expansions, directions },
             tree,
             goal_node,
-            tail,
+            tail: tail.iter().map(|t| t.0).collect(),
+            tail_directions: tail.iter().map(|t| t.1).collect(),
             motion,
             obstacle,
         }
@@ -325,7 +417,8 @@ impl HybridAstar {
 
 /// The end pose of primitive `prim` from `from` (the same value as its last chord pose).
 fn geom_end(from: &Pose, prim: &Primitive) -> Pose {
-    crate::geom::drive_arc(from, prim.curvature, prim.length_m)
+    let s = if prim.direction == Direction::Reverse { -prim.length_m } else { prim.length_m };
+    crate::geom::drive_arc(from, prim.curvature, s)
 }
 
 /// Whether every chord piece of `prim` driven from `from` is free for a disc of `radius`.

@@ -1,6 +1,7 @@
 //! The motion table of Hybrid-A*: five forward steering actions (the paper's max-left, left,
 //! straight, right, max-right), all driven for one arc length, and the chord poses that both
-//! the collision check and the returned path use for each of them.
+//! the collision check and the returned path use for each of them. With reverse driving on
+//! ([`MotionTable::with_reverse`]) the same five arcs driven backward join them.
 //!
 //! The arc length is chosen like Nav2 Smac's hybrid motion table: the shortest arc whose
 //! chord leaves the cell (`sqrt(2) * resolution`, paper eq. 4), lengthened so that a max turn
@@ -8,6 +9,7 @@
 //! number of bins too and headings stay on bin centres).
 use crate::error::PlanError;
 use crate::geom::{drive_arc, Pose};
+pub use nomopp_proto::msg::Direction;
 use std::f64::consts::{SQRT_2, TAU};
 
 /// One of the five forward steering actions.
@@ -42,11 +44,13 @@ impl Steering {
     }
 }
 
-/// One motion primitive: a forward arc of fixed curvature and length.
+/// One motion primitive: an arc of fixed curvature and length, driven forward or backward.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Primitive {
     /// Which steering action.
     pub steering: Steering,
+    /// Forward or backward.
+    pub direction: Direction,
     /// Signed curvature, 1/m (positive turns left).
     pub curvature: f64,
     /// Arc length, metres.
@@ -58,8 +62,10 @@ pub struct Primitive {
 /// The five primitives of a query and the heading discretisation they are built for.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MotionTable {
-    /// The primitives, in [`Steering::ALL`] order.
+    /// The forward primitives, in [`Steering::ALL`] order.
     pub primitives: [Primitive; 5],
+    /// The same arcs driven backward, in the same order; empty unless reverse driving is on.
+    pub reverse_primitives: Vec<Primitive>,
     /// Heading bins over a full turn.
     pub heading_bins: u32,
     /// Maximum curvature, 1/m.
@@ -130,9 +136,31 @@ impl MotionTable {
         let max_piece = 2.0 * resolution;
         let make = |steering: Steering| {
             let curvature = steering.curvature_share() * kappa_max;
-            Primitive { steering, curvature, length_m: length, pieces: pieces_for(length, curvature, max_piece, max_chord_error_m) }
+            Primitive {
+                steering,
+                direction: Direction::Forward,
+                curvature,
+                length_m: length,
+                pieces: pieces_for(length, curvature, max_piece, max_chord_error_m),
+            }
         };
-        Ok(MotionTable { primitives: Steering::ALL.map(make), heading_bins, kappa_max })
+        Ok(MotionTable { primitives: Steering::ALL.map(make), reverse_primitives: Vec::new(), heading_bins, kappa_max })
+    }
+
+    /// The table with the five arcs also driven backward.
+    pub fn with_reverse(mut self) -> Self {
+        self.reverse_primitives = self.primitives.iter().map(|p| Primitive { direction: Direction::Reverse, ..*p }).collect();
+        self
+    }
+
+    /// Every primitive: the forward ones, then the reverse ones.
+    pub fn all(&self) -> impl Iterator<Item = &Primitive> {
+        self.primitives.iter().chain(self.reverse_primitives.iter())
+    }
+
+    /// The primitive of `steering` driven in `direction`, if the table has it.
+    pub fn find(&self, steering: Steering, direction: Direction) -> Option<&Primitive> {
+        self.all().find(|p| p.steering == steering && p.direction == direction)
     }
 
     /// The shared arc length, metres.
@@ -147,14 +175,16 @@ impl MotionTable {
     }
 
     /// The chord poses of primitive `p` driven from `from`, excluding `from`: `p.pieces`
-    /// poses exactly on the arc, the last one its end. Headings are the arc's tangent.
+    /// poses exactly on the arc, the last one its end. Headings are the arc's tangent (the
+    /// robot's own heading: against the travel for a reverse primitive).
     pub fn chord_poses(from: &Pose, p: &Primitive) -> impl Iterator<Item = Pose> {
         let n = p.pieces;
         let from = *from;
         let p = *p;
+        let sign = if p.direction == Direction::Reverse { -1.0 } else { 1.0 };
         (1..=n).map(move |k| {
             let s = if k == n { p.length_m } else { p.length_m * k as f64 / n as f64 };
-            drive_arc(&from, p.curvature, s)
+            drive_arc(&from, p.curvature, sign * s)
         })
     }
 }
@@ -193,6 +223,20 @@ mod tests {
             }
             let end = drive_arc(&start, p.curvature, p.length_m);
             assert_eq!(*poses.last().unwrap(), end);
+        }
+    }
+
+    #[test]
+    fn reverse_arcs_retrace_the_forward_ones() {
+        let t = MotionTable::new(0.1, 1.0, 72, None, 0.002).unwrap().with_reverse();
+        assert_eq!(t.all().count(), 10);
+        let start = Pose::new(1.0, 2.0, 0.4);
+        for f in &t.primitives {
+            let r = t.find(f.steering, Direction::Reverse).unwrap();
+            let ahead = MotionTable::chord_poses(&start, f).last().unwrap();
+            // Backing up along the same arc from its end comes back to the start.
+            let back = MotionTable::chord_poses(&ahead, r).last().unwrap();
+            assert!(distance(&back, &start) < 1e-9 && (back.theta - start.theta).abs() < 1e-9);
         }
     }
 

@@ -4,7 +4,7 @@
 //! The tree is kept after the search (see [`super::SearchOutcome`]) so that local replanning
 //! can reuse it the way the paper's Algorithm 2 reuses the global planner's open and closed
 //! lists.
-use super::motion::Steering;
+use super::motion::{Direction, Steering};
 use crate::geom::Pose;
 use rustc_hash::{FxHashMap, FxHashSet};
 use std::cmp::Ordering;
@@ -36,6 +36,8 @@ pub struct Node {
     pub parent: Option<NodeId>,
     /// The steering action that led here from `parent` (`Straight` for the start).
     pub action: Steering,
+    /// Whether that primitive was driven forward or backward (`Forward` for the start).
+    pub direction: Direction,
     /// Its discrete state.
     pub key: StateKey,
 }
