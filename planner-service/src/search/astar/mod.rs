@@ -39,7 +39,15 @@
 //! The array is kept per thread and reused across queries for maps of up to
 //! [`SCRATCH_KEEP_CELLS`] cells (the generation stamp makes reuse O(1)); bigger maps get a
 //! fresh array that is freed when the query ends. The budget is polled every
-//! [`POLL_INTERVAL`] expansions. The search loop is [`plain`].
+//! [`POLL_INTERVAL`] expansions.
+//!
+//! # Which search
+//! [`GridAstar::search`] picks one of two exact searches over the same graph, costs and
+//! heuristic. The default, [`GridSearch::JumpPoint`], runs jump point search ([`jps`]) for
+//! a robot of radius 0 (moves then depend on cell passability alone, which its pruning
+//! needs) and plain A* ([`plain`]) for any larger robot; [`GridSearch::Plain`] runs plain
+//! A* always. Both return optimal lengths; `expansions` counts jump points for the first,
+//! cells for the second.
 mod jps;
 mod moves;
 mod plain;
