@@ -1,5 +1,7 @@
-//! The `sim-client` command line: `run` (the contract's `sim-client run`) and `show` (print
-//! a built-in scenario in the file format, to start a scenario file from).
+//! The `sim-client` command line: `run` (the contract's `sim-client run`), `compare` (the
+//! paper's comparison with RRT and RRT\*, see [`crate::compare`]) and `show` (print a
+//! built-in scenario in the file format, to start a scenario file from).
+use crate::compare::{BaselineProtocol, CompareConfig};
 use crate::embedded::EmbeddedPlanner;
 use crate::{render, run_scenario, RunConfig, Scenario, SimOptions};
 use clap::{Args, Parser, Subcommand};
@@ -23,6 +25,8 @@ pub struct Cli {
 pub enum Command {
     /// Run a scenario against a planner service and report.
     Run(RunArgs),
+    /// The paper's comparison (Tables III-IV, Figs. 7-10): NO-MOPP against RRT and RRT*.
+    Compare(CompareArgs),
     /// Print a built-in scenario (complex-maze, warehouse-pickup, fleet) as a scenario file.
     Show {
         /// The built-in's name.
@@ -75,6 +79,94 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub no_progress: bool,
+}
+
+/// Flags of `sim-client compare`.
+#[derive(Debug, Clone, Args)]
+pub struct CompareArgs {
+    /// Scenarios (built-in names or one-robot scenario files); repeatable. Default: the two case studies.
+    #[arg(long = "scenario")]
+    pub scenarios: Vec<String>,
+    /// Iterations per method and scenario.
+    #[arg(long, default_value_t = 100)]
+    pub iterations: u32,
+    /// Seed of iteration 0 (iteration i uses seed + i: start jitter, obstacle timing, RRT sampler).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// What the baselines run: the planner alone (global, as the paper reports) or the simulator.
+    #[arg(long, value_enum, default_value_t = BaselineProtocol::Global)]
+    pub baselines: BaselineProtocol,
+    /// Time limit of each global-plan baseline attempt, seconds (the service's ceiling).
+    #[arg(long, default_value_t = 5.0)]
+    pub baseline_time_limit_s: f64,
+    /// RRT*'s sample cap in global-plan attempts (the service's default is 4000); without
+    /// it RRT* improves until --baseline-time-limit-s.
+    #[arg(long)]
+    pub rrt_star_max_samples: Option<u64>,
+    /// Folder for compare.json, iterations.csv, summary.csv and the charts.
+    #[arg(long, default_value = "out/compare")]
+    pub out: PathBuf,
+    /// Key prefix of every key.
+    #[arg(long, env = "NOMOPP_PREFIX", default_value = keys::DEFAULT_PREFIX)]
+    pub prefix: String,
+    /// Simulated seconds per wall second (docs/simulator.md: 5 keeps late Replans from
+    /// causing wall contacts; 0: as fast as possible).
+    #[arg(long, default_value_t = 5.0)]
+    pub speedup: f64,
+    /// Planning time limit sent with each of the simulator's requests, seconds.
+    #[arg(long, default_value_t = SimOptions::default().plan_time_limit_s)]
+    pub plan_time_limit_s: f64,
+    /// Added to the robot's radius in plan requests and global baselines, metres.
+    #[arg(long, default_value_t = SimOptions::default().plan_margin_m)]
+    pub plan_margin_m: f64,
+    /// Seconds to wait for the embedded planner and for each plan.
+    #[arg(long, default_value_t = 60.0)]
+    pub planner_wait_s: f64,
+    /// No progress bar.
+    #[arg(long)]
+    pub no_progress: bool,
+}
+
+/// Runs `sim-client compare`: prints the tables and writes the files.
+///
+/// # Errors
+/// Bad flags or scenarios, and anything that stops the comparison from running.
+pub async fn compare(args: CompareArgs) -> anyhow::Result<()> {
+    let names = if args.scenarios.is_empty() {
+        vec!["complex-maze".to_string(), "warehouse-pickup".to_string()]
+    } else {
+        args.scenarios.clone()
+    };
+    let scenarios = names.iter().map(|n| Scenario::load(n).map(Arc::new)).collect::<Result<Vec<_>, _>>()?;
+    if args.iterations == 0 {
+        anyhow::bail!("--iterations must be at least 1");
+    }
+    if !(args.baseline_time_limit_s.is_finite() && args.baseline_time_limit_s > 0.0) {
+        anyhow::bail!("--baseline-time-limit-s must be a positive number");
+    }
+    let patience = Duration::try_from_secs_f64(args.planner_wait_s).map_err(|_| anyhow::anyhow!("--planner-wait-s must be a non-negative number"))?;
+    let cfg = CompareConfig {
+        iterations: args.iterations,
+        seed: args.seed,
+        sim: SimOptions {
+            prefix: args.prefix.clone(),
+            speedup: args.speedup,
+            planner_patience: patience,
+            plan_time_limit_s: args.plan_time_limit_s,
+            plan_margin_m: args.plan_margin_m,
+            ..SimOptions::default()
+        },
+        baselines: args.baselines,
+        baseline_time_limit_s: args.baseline_time_limit_s,
+        rrt_star_max_samples: args.rrt_star_max_samples,
+        progress: !args.no_progress,
+    };
+    let result = crate::compare::run(&scenarios, &cfg).await?;
+    print!("{}", result.table());
+    for path in crate::compare::output::write_all(&args.out, &result)? {
+        println!("written: {}", path.display());
+    }
+    Ok(())
 }
 
 /// Runs `sim-client run`; returns whether every run succeeded.

@@ -16,12 +16,14 @@
 //! - [`sim`]: the world loop ([`sim::Sim`]).
 //! - [`report`]: the contract's Simulator report and the printed table.
 //! - [`render`]: SVG / PNG pictures of a run.
+//! - [`compare`]: the paper's comparison with RRT and RRT\* (Tables III-IV, Figs. 7-10).
 //! - [`embedded`]: the planner service in the same process (`--embedded-planner`).
 //! - [`cli`]: the `sim-client` command line.
 #![deny(missing_docs)]
 
 pub mod builtin;
 pub mod cli;
+pub mod compare;
 pub mod embedded;
 pub mod net;
 pub mod obstacles;

@@ -1,4 +1,5 @@
-//! `sim-client`: flags in, [`sim_client::cli`] out. Exit 0 only when every run succeeded.
+//! `sim-client`: flags in, [`sim_client::cli`] out. `run` exits 0 only when every run
+//! succeeded; `compare` exits 0 when it ran (failed iterations are counted, not fatal).
 use clap::Parser;
 use sim_client::cli::{Cli, Command};
 use std::process::ExitCode;
@@ -24,6 +25,13 @@ async fn main() -> ExitCode {
             }
             None => {
                 eprintln!("sim-client: no built-in scenario {name:?} (expected {})", sim_client::builtin::NAMES.join(", "));
+                ExitCode::from(2)
+            }
+        },
+        Command::Compare(args) => match sim_client::cli::compare(args).await {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("sim-client: {e:#}");
                 ExitCode::from(2)
             }
         },
