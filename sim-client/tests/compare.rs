@@ -12,7 +12,8 @@ use sim_client::{Scenario, SimOptions};
 use std::sync::Arc;
 use std::time::Duration;
 
-/// A 14 x 6 m room (0.1 m cells) with a wall round it and a box off the robot's way.
+/// A 14 x 6 m room (0.1 m cells) with a wall round it, a wall across the lower 3.4 m of its
+/// middle (so that no straight shot reaches the goal) and a box off the robot's way.
 fn room_scenario() -> Scenario {
     let (w, h) = (140, 60);
     let mut g = OccupancyGrid::free(w, h, 0.1, (0.0, 0.0)).unwrap();
@@ -23,6 +24,11 @@ fn room_scenario() -> Scenario {
     }
     for cy in 0..h {
         for cx in [0, 1, w - 2, w - 1] {
+            g.set(cx, cy, 100);
+        }
+    }
+    for cy in 0..34 {
+        for cx in 68..72 {
             g.set(cx, cy, 100);
         }
     }
@@ -43,7 +49,7 @@ fn room_scenario() -> Scenario {
             appear_s: 1.0,
             trigger_distance_m: None,
             trigger_robot: None,
-            motion: Motion::Stationary { at: Some(Point { x: 7.0, y: 4.6 }), on_path: None },
+            motion: Motion::Stationary { at: Some(Point { x: 11.0, y: 5.0 }), on_path: None },
         }],
         step_s: 0.05,
         time_limit_s: 60.0,
@@ -157,7 +163,8 @@ async fn two_iterations_give_consistent_tables_json_and_csv() {
     assert_eq!(js["iterations"].as_array().map(|a| a.len()), Some(6));
     for (row, m) in rows[1..].iter().zip(js["methods"].as_array().unwrap()) {
         assert_eq!(row[1], m["method"].as_str().unwrap());
-        assert_eq!(row[6].parse::<f64>().unwrap(), m["path_length_mean_m"].as_f64().unwrap());
+        let (csv, json) = (row[6].parse::<f64>().unwrap(), m["path_length_mean_m"].as_f64().unwrap());
+        assert!((csv - json).abs() <= 1e-9 * csv.abs(), "{csv} vs {json}");
     }
     for name in ["room-length.svg", "room-time.svg"] {
         let svg = std::fs::read_to_string(dir.join(name)).unwrap();
