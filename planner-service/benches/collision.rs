@@ -62,7 +62,7 @@ fn queries(env: &Env) -> Queries {
     let (fx, fy) = g.far_corner();
     let res = g.resolution();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let mut point = |rng: &mut ChaCha8Rng| (ox + rng.random::<f64>() * (fx - ox), oy + rng.random::<f64>() * (fy - oy));
+    let point = |rng: &mut ChaCha8Rng| (ox + rng.random::<f64>() * (fx - ox), oy + rng.random::<f64>() * (fy - oy));
     let uniform: Vec<(f64, f64)> = (0..BATCH).map(|_| point(&mut rng)).collect();
     let mut band = Vec::with_capacity(BATCH);
     while band.len() < BATCH {
