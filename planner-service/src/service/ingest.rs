@@ -218,20 +218,22 @@ pub(crate) async fn obstacles_task(
     sub.undeclare().await
 }
 
-/// Serves the `{p}/robots/*/state` subscription until `stop` fires.
+/// Serves the `{p}/robots/*/state` subscription until `stop` fires. A shard
+/// ([`Settings::maps`]) keeps only the states on maps it serves.
 pub(crate) async fn robots_task(
     sub: Sub,
     world: Arc<World>,
-    prefix: String,
+    settings: Arc<Settings>,
     mut stop: watch::Receiver<bool>,
 ) -> zenoh::Result<()> {
+    let prefix = settings.prefix.as_str();
     loop {
         tokio::select! {
             _ = stop.changed() => break,
             s = sub.recv_async() => {
                 let Ok(sample) = s else { break };
                 let key = sample.key_expr().as_str();
-                let Some(robot_id) = keys::chunk_after(key, &prefix, "robots").filter(|r| keys::valid_id(r)) else {
+                let Some(robot_id) = keys::chunk_after(key, prefix, "robots").filter(|r| keys::valid_id(r)) else {
                     tracing::warn!(key, "robot key with an invalid id: dropped");
                     continue;
                 };
@@ -239,6 +241,9 @@ pub(crate) async fn robots_task(
                     continue;
                 }
                 match validate::decode_robot_state(&sample.payload().to_bytes(), world.limits()) {
+                    Ok(state) if !settings.serves(&state.map_id) => {
+                        tracing::trace!(key, map_id = state.map_id, "robot state on a map this shard does not serve: dropped");
+                    }
                     Ok(state) => {
                         if let Err(reason) = world.put_robot_state(robot_id, state) {
                             tracing::debug!(key, %reason, "robot state dropped");

@@ -15,6 +15,17 @@
 //! - [`map_publisher`]: [`MapPublisher`], the put-plus-queryable helper every map publisher uses.
 //! - [`tracker`]: local replanning (NO-MOPP's second level): world changes in, Replans out.
 //! - [`shutdown`]: Ctrl-C / SIGTERM for the binary.
+//! - [`router`]: `planner-service router`, a plain zenoh router for deployments.
+//! - [`health`]: `planner-service health`, the probe behind container healthchecks.
+//!
+//! # Sharding
+//! With [`Settings::maps`] set (`--maps ID,...`), an instance subscribes only to those maps'
+//! keys (`{p}/maps/{id}`, `{p}/obstacles/{id}/*`), keeps only robot states on them, fetches
+//! only them at start-up, and answers only plan queries that name one of them. Its plan
+//! queryable is then declared not `complete`, so a client's get (default target
+//! `BestMatching`) reaches every planner, and the instances that do not serve the map let
+//! the query end without a reply. A request for a map no instance serves therefore gets no
+//! reply at all (clients already treat "no reply" as "no planner yet").
 //!
 //! # Start-up and shutdown
 //! 1. Open the session; declare the three subscribers.
@@ -26,7 +37,9 @@
 //!    wait for every plan in flight to be answered (after [`Settings::shutdown_grace`] their
 //!    budgets are cancelled and they are answered `timeout`), stop the subscriptions,
 //!    undeclare the token and close the session.
+pub mod health;
 pub mod map_publisher;
+pub mod router;
 pub mod settings;
 pub mod shutdown;
 pub mod tracker;
@@ -108,6 +121,9 @@ pub struct ServeArgs {
     /// Local replanning: closer than this (surface to surface, metres) a robot waits instead of swerving.
     #[arg(long, env = "NOMOPP_SAFETY_DISTANCE_M", default_value_t = crate::replan::ReplanParams::default().safety_distance_m)]
     pub safety_distance_m: f64,
+    /// Serve only these map ids (comma-separated; sharding, see the module docs) [default: every map].
+    #[arg(long, env = "NOMOPP_MAPS", value_delimiter = ',')]
+    pub maps: Vec<String>,
 }
 
 fn positive(name: &str, v: f64) -> Result<f64, String> {
@@ -160,6 +176,7 @@ impl ServeArgs {
                 ..crate::replan::ReplanParams::default()
             },
             tracker_queue: Settings::default().tracker_queue,
+            maps: settings::map_set(&self.maps)?,
         };
         s.check()?;
         Ok(s)
@@ -224,28 +241,34 @@ async fn serve(
     shutdown: impl Future<Output = ()>,
 ) -> Result<(), ServiceError> {
     let p = settings.prefix.clone();
-    // 1. Subscriptions first, so nothing put during the fetch below is missed.
-    let maps = session.declare_subscriber(keys::maps_all(&p)).await.map_err(zerr("declare maps subscriber"))?;
-    let obstacles =
-        session.declare_subscriber(keys::obstacles_all(&p)).await.map_err(zerr("declare obstacles subscriber"))?;
-    let robots =
-        session.declare_subscriber(keys::robot_states_all(&p)).await.map_err(zerr("declare robots subscriber"))?;
+    // 1. Subscriptions first, so nothing put during the fetch below is missed. One map and
+    //    one obstacle subscription per served map when sharded, else one of each for all.
     let loader = ingest::MapLoader::new(world.clone(), settings.clone());
     let (stop_tx, stop_rx) = watch::channel(false);
-    let tasks = vec![
-        ("maps", tokio::spawn(ingest::maps_task(maps, loader.clone(), stop_rx.clone()))),
-        ("obstacles", tokio::spawn(ingest::obstacles_task(obstacles, world.clone(), p.clone(), stop_rx.clone()))),
-        ("robots", tokio::spawn(ingest::robots_task(robots, world.clone(), p.clone(), stop_rx))),
-    ];
+    let mut tasks = Vec::new();
+    for key in settings.map_keys() {
+        let maps = session.declare_subscriber(&key).await.map_err(zerr("declare maps subscriber"))?;
+        tasks.push(("maps", tokio::spawn(ingest::maps_task(maps, loader.clone(), stop_rx.clone()))));
+    }
+    for key in settings.obstacle_keys() {
+        let obstacles = session.declare_subscriber(&key).await.map_err(zerr("declare obstacles subscriber"))?;
+        tasks.push(("obstacles", tokio::spawn(ingest::obstacles_task(obstacles, world.clone(), p.clone(), stop_rx.clone()))));
+    }
+    let robots =
+        session.declare_subscriber(keys::robot_states_all(&p)).await.map_err(zerr("declare robots subscriber"))?;
+    tasks.push(("robots", tokio::spawn(ingest::robots_task(robots, world.clone(), settings.clone(), stop_rx))));
 
     // 2. Late joiners: maps put before we came.
-    let fetched = loader.fetch(session, &keys::maps_all(&p)).await;
-    tracing::info!(maps = fetched, "maps fetched from their publishers");
+    let mut fetched = 0;
+    for key in settings.map_keys() {
+        fetched += loader.fetch(session, &key).await;
+    }
+    tracing::info!(maps = fetched, serving = ?settings.maps, "maps fetched from their publishers");
 
-    // 3. Queryable, then the token.
+    // 3. Queryable, then the token. A shard's queryable is not complete (module docs).
     let queryable = session
         .declare_queryable(keys::plan_all(&p))
-        .complete(true)
+        .complete(settings.maps.is_none())
         .await
         .map_err(zerr("declare plan queryable"))?;
     let token_key = keys::alive_planner(&p, &settings.instance);

@@ -6,7 +6,9 @@
 //! decodes the request and takes the map's current `Arc<MapVersion>` right there: a request
 //! is planned on the version that was current when it arrived, even if the map is replaced
 //! while it waits or runs. Everything else goes to a task that ends with exactly one reply:
-//! `reply` with a PlanResponse, or `reply_err` with an Error.
+//! `reply` with a PlanResponse, or `reply_err` with an Error. The one exception is a shard
+//! ([`Settings::maps`]) given a request for a map it does not serve: that query ends with
+//! no reply, so the shard that serves the map answers alone.
 use super::ingest::MapLoader;
 use super::settings::Settings;
 use super::workers::{Admitted, JobError, Pool};
@@ -116,13 +118,21 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
         Ok(p) => p,
         Err(e) => return reject_holding(query, e, Some(admitted)),
     };
+    if let Pending::Decoded(req, _) = &pending {
+        if !ctx.settings.serves(&req.map_id) {
+            // Another shard's map: end the query without a reply (module docs of `service`).
+            tracing::trace!(key, map_id = req.map_id, "plan query for a map this shard does not serve: left to the others");
+            return;
+        }
+    }
     let ctx = ctx.clone();
     tokio::spawn(async move {
         let started = Instant::now();
         let outcome = serve(&ctx, &admitted, robot_id, pending).await;
         // The admission slot is freed only once the answer is on its way.
         match outcome {
-            Ok(resp) => {
+            Ok(None) => tracing::trace!(key = %query.key_expr(), "plan query for a map this shard does not serve: left to the others"),
+            Ok(Some(resp)) => {
                 let body = serde_json::to_vec(&resp).unwrap_or_default();
                 if let Err(err) = query.reply(query.key_expr().clone(), body).encoding(Encoding::APPLICATION_JSON).await {
                     tracing::warn!(key = %query.key_expr(), error = %err, "reply failed");
@@ -144,7 +154,8 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
     });
 }
 
-async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending: Pending) -> Result<PlanResponse, Error> {
+/// Plans one request; `Ok(None)` when it names a map this shard does not serve.
+async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending: Pending) -> Result<Option<PlanResponse>, Error> {
     let (req, map) = match pending {
         Pending::Decoded(req, map) => (req, map),
         Pending::Raw(bytes) => {
@@ -152,6 +163,9 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
             let req = tokio::task::spawn_blocking(move || validate::decode_plan_request(&bytes, &limits))
                 .await
                 .map_err(|e| Error::new(ErrorCode::Internal, format!("request decoding failed: {e}")))??;
+            if !ctx.settings.serves(&req.map_id) {
+                return Ok(None);
+            }
             let map = ctx.world.map(&req.map_id);
             (req, map)
         }
@@ -222,7 +236,7 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
             tracing::warn!(robot_id, plan_id, %reason, "plan answered but not tracked");
         }
     }
-    Ok(PlanResponse {
+    Ok(Some(PlanResponse {
         plan_id,
         robot_id,
         map_id: req.map_id,
@@ -231,5 +245,5 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
         length: sol.length_m,
         planning_time_s,
         expansions: sol.expansions,
-    })
+    }))
 }

@@ -39,6 +39,27 @@ pub struct Settings {
     pub replan: crate::replan::ReplanParams,
     /// World changes queued for the tracker; beyond it they are dropped with a warning.
     pub tracker_queue: usize,
+    /// Sharding: the map ids this instance serves (sorted, no duplicates); `None`, every map.
+    /// See the "Sharding" section of [`crate::service`].
+    pub maps: Option<Vec<String>>,
+}
+
+/// The served-map set from `--maps` values: `None` when there is no id (every map; empty
+/// items, as from `NOMOPP_MAPS=`, are skipped), else sorted and without duplicates.
+///
+/// # Errors
+/// A message naming an id that is not a valid key chunk.
+pub fn map_set(ids: &[String]) -> Result<Option<Vec<String>>, String> {
+    let mut v: Vec<String> = ids.iter().map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect();
+    if v.is_empty() {
+        return Ok(None);
+    }
+    if let Some(bad) = v.iter().find(|id| !nomopp_proto::keys::valid_id(id)) {
+        return Err(format!("--maps: {bad:?} is not a valid map id (one key chunk)"));
+    }
+    v.sort();
+    v.dedup();
+    Ok(Some(v))
 }
 
 /// The number of cores, at least 1.
@@ -77,6 +98,7 @@ impl Default for Settings {
             shutdown_grace: Duration::from_secs(5),
             replan: crate::replan::ReplanParams::default(),
             tracker_queue: 4096,
+            maps: None,
         }
     }
 }
@@ -85,6 +107,27 @@ impl Settings {
     /// The time limit a request gets: its own, clamped to the ceiling, else the default.
     pub fn time_limit_for(&self, requested_s: Option<f64>) -> f64 {
         requested_s.unwrap_or(self.default_time_limit_s).min(self.max_time_limit_s)
+    }
+
+    /// Whether this instance serves `map_id` (always, unless sharded).
+    pub fn serves(&self, map_id: &str) -> bool {
+        self.maps.as_ref().is_none_or(|m| m.binary_search_by(|id| id.as_str().cmp(map_id)).is_ok())
+    }
+
+    /// The map keys to subscribe to and fetch: `{p}/maps/*`, or one key per served map.
+    pub fn map_keys(&self) -> Vec<String> {
+        match &self.maps {
+            None => vec![nomopp_proto::keys::maps_all(&self.prefix)],
+            Some(ids) => ids.iter().map(|id| nomopp_proto::keys::map(&self.prefix, id)).collect(),
+        }
+    }
+
+    /// The obstacle keys to subscribe to: `{p}/obstacles/*/*`, or `{p}/obstacles/{id}/*` per served map.
+    pub fn obstacle_keys(&self) -> Vec<String> {
+        match &self.maps {
+            None => vec![nomopp_proto::keys::obstacles_all(&self.prefix)],
+            Some(ids) => ids.iter().map(|id| format!("{}/obstacles/{id}/*", self.prefix)).collect(),
+        }
     }
 
     /// Checks that the settings can run: a valid instance chunk, a usable prefix, at least
@@ -105,6 +148,11 @@ impl Settings {
         }
         if self.workers == 0 {
             return Err("workers must be at least 1".into());
+        }
+        if let Some(ids) = &self.maps {
+            if ids.is_empty() || ids.iter().any(|id| !nomopp_proto::keys::valid_id(id)) || ids.windows(2).any(|w| w[0] >= w[1]) {
+                return Err(format!("served maps must be a non-empty, sorted set of valid ids, got {ids:?}"));
+            }
         }
         if self.map_builders == 0 {
             return Err("map builders must be at least 1".into());
@@ -128,6 +176,27 @@ mod tests {
         assert_eq!(s.time_limit_for(None), 1.0);
         assert_eq!(s.time_limit_for(Some(0.2)), 0.2);
         assert_eq!(s.time_limit_for(Some(30.0)), 3.0);
+    }
+
+    #[test]
+    fn a_shard_serves_and_subscribes_to_its_maps_only() {
+        let all = Settings { prefix: "p".into(), ..Settings::default() };
+        assert!(all.serves("anything"));
+        assert_eq!(all.map_keys(), vec!["p/maps/*"]);
+        assert_eq!(all.obstacle_keys(), vec!["p/obstacles/*/*"]);
+        let ids = map_set(&["b".into(), " a".into(), "b".into()]).unwrap();
+        assert_eq!(ids.as_deref(), Some(&["a".to_string(), "b".to_string()][..]));
+        let shard = Settings { maps: ids, ..all };
+        shard.check().unwrap();
+        assert!(shard.serves("a") && shard.serves("b") && !shard.serves("c"));
+        assert_eq!(shard.map_keys(), vec!["p/maps/a", "p/maps/b"]);
+        assert_eq!(shard.obstacle_keys(), vec!["p/obstacles/a/*", "p/obstacles/b/*"]);
+        assert_eq!(map_set(&[]).unwrap(), None);
+        assert_eq!(map_set(&["".into()]).unwrap(), None);
+        assert!(map_set(&["a/b".into()]).unwrap_err().contains("a/b"));
+        assert!(map_set(&["*".into()]).is_err());
+        assert!(Settings { maps: Some(vec![]), ..Settings::default() }.check().is_err());
+        assert!(Settings { maps: Some(vec!["b".into(), "a".into()]), ..Settings::default() }.check().is_err());
     }
 
     #[test]
