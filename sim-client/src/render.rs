@@ -119,6 +119,8 @@ pub fn svg(grid: &OccupancyGrid, trace: &RunTrace, title: &str) -> String {
                     };
                     let _ = writeln!(out, r#"<path d="M{:.2},{:.2} L{:.2},{:.2} M{:.2},{:.2} L{:.2},{:.2}" stroke="{c}" stroke-width="2.5"/>"#, x - m, y - m, x + m, y + m, x - m, y + m, x + m, y - m);
                 }
+                // Timing marks for deployment tests, at the planner_lost cross: not drawn.
+                "halted" | "planner_back" => {}
                 _ => {
                     let _ = writeln!(out, r##"<circle cx="{x:.2}" cy="{y:.2}" r="{:.2}" fill="none" stroke="#ff0000" stroke-width="3"/>"##, 1.5 * m);
                 }
@@ -201,7 +203,7 @@ mod tests {
                 global_path: vec![Pose::new(0.5, 0.5, 0.0), Pose::new(3.5, 2.5, 0.0)],
                 later_paths: vec![],
                 travelled: vec![(0.5, 0.5), (2.0, 1.5)],
-                events: vec![Event { x: 2.0, y: 1.5, t: 1.0, kind: "wait" }],
+                events: vec![Event { x: 2.0, y: 1.5, t: 1.0, kind: "wait", wall_s: 0.0 }],
             }],
             obstacles: vec![],
         };

@@ -128,8 +128,10 @@ pub struct Event {
     /// Simulated time.
     pub t: f64,
     /// `replan`, `wait`, `stop`, `refused` (a Replan the robot could not join), `collision`,
-    /// `planner_lost`.
+    /// `planner_lost`, `halted` (standstill after a planner loss), `planner_back`.
     pub kind: &'static str,
+    /// Wall clock, seconds since the Unix epoch (deploy/fault-test.sh times faults with it).
+    pub wall_s: f64,
 }
 
 /// What a robot did in a run (for pictures).
@@ -242,7 +244,8 @@ impl SimRobot {
     }
 
     fn event(&mut self, t: f64, kind: &'static str) {
-        let e = Event { x: self.car.pose.x, y: self.car.pose.y, t, kind };
+        let wall_s = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64());
+        let e = Event { x: self.car.pose.x, y: self.car.pose.y, t, kind, wall_s };
         self.trace.events.push(e);
         if self.outcome.events.len() < 200 {
             self.outcome.events.push(e);
@@ -426,6 +429,7 @@ impl Sim {
                     for r in robots.iter_mut().filter(|r| r.lost_planner) {
                         r.lost_planner = false;
                         r.phase = Phase::NeedPlan { at: t };
+                        r.event(t, "planner_back");
                     }
                 } else {
                     for r in robots.iter_mut().filter(|r| r.active()) {
@@ -561,6 +565,9 @@ impl Sim {
                 };
                 let ds = r.car.step(&r.params, v, k, dt);
                 r.outcome.travelled_length += ds;
+                if r.lost_planner && r.car.speed == 0.0 && r.trace.events.last().is_some_and(|e| e.kind == "planner_lost") {
+                    r.event(t + dt, "halted");
+                }
                 if r.phase == Phase::Following && r.follower.as_ref().map(|f| f.mode) == Some(Mode::Done) && r.car.speed < 0.05 {
                     r.phase = Phase::Done;
                     r.outcome.reached_goal = true;
