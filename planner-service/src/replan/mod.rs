@@ -59,6 +59,13 @@ pub struct ReplanParams {
     pub brake_decel_mps2: f64,
 }
 
+impl ReplanParams {
+    /// A disc of `radius_m` grown by the clearance margin: the radius contacts are predicted with.
+    pub fn kept_radius(&self, radius_m: f64) -> f64 {
+        radius_m + self.clearance_margin_m.max(0.0)
+    }
+}
+
 impl Default for ReplanParams {
     fn default() -> Self {
         ReplanParams {
@@ -206,7 +213,7 @@ pub fn earliest_conflict(w: &Watched<'_>, movers: &[Mover], params: &ReplanParam
     let (s0, _, _) = project_onto_path(w.path, w.pose.x, w.pose.y, w.progress_index);
     let speed = effective_speed(w, params);
     // The robot's disc grown by the margin: contacts are predicted at that separation.
-    let keep = w.robot.radius_m + params.clearance_margin_m.max(0.0);
+    let keep = params.kept_radius(w.robot.radius_m);
     let me = Trajectory::along_path_until(w.path, s0, w.stamp, speed, keep, w.stamp + params.horizon_s);
     let mut best: Option<(Conflict, Contact, usize)> = None;
     for (i, m) in movers.iter().enumerate() {
@@ -269,7 +276,7 @@ fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams, s_clear
     let s_rest = s0 + v * lag + v * v / (2.0 * decel);
     let t_rest = w.stamp + if v > 0.0 { lag + v / (2.0 * decel) } else { 0.0 };
     let (rx, ry, _) = crate::predict::point_at_arc_length(w.path, s_rest);
-    let keep = w.robot.radius_m + params.clearance_margin_m.max(0.0);
+    let keep = params.kept_radius(w.robot.radius_m);
     let here = Trajectory::stationary(rx, ry, keep);
     let horizon_end = w.stamp + params.horizon_s;
     // Standing still is safe until the first mover would reach the robot on its way to rest
@@ -323,8 +330,13 @@ pub fn decide(env: &Env, w: &Watched<'_>, movers: &[Mover], params: &ReplanParam
     let Some((conflict, contact, _)) = earliest_conflict(w, movers, params) else { return Decision::Clear };
     let speed = effective_speed(w, params);
     let too_close = conflict.distance_now_m < params.safety_distance_m;
+    // Where the conflict zone ends along the path: where the robot would be at contact, plus
+    // both discs (the robot's with the margin). Repairs rejoin past it; waits are checked to it.
+    let (s_contact, _, _) = project_onto_path(w.path, contact.a.0, contact.a.1, w.progress_index);
+    let extent = params.kept_radius(w.robot.radius_m) + movers.iter().find(|m| m.id == conflict.mover_id).map_or(0.0, |m| m.trajectory.radius);
+    let zone_end = s_contact + 2.0 * extent;
     if !too_close {
-        if let Some(d) = try_repair(env, w, movers, params, repair, &conflict, &contact, speed) {
+        if let Some(d) = try_repair(env, w, movers, params, repair, &conflict, zone_end, speed) {
             return d;
         }
     }
@@ -347,13 +359,11 @@ pub fn decide(env: &Env, w: &Watched<'_>, movers: &[Mover], params: &ReplanParam
     };
     // The wait is for this conflict: the drive after it is checked until the robot is past
     // the contact zone (as far as a repair would rejoin).
-    let (s_contact, _, _) = project_onto_path(w.path, contact.a.0, contact.a.1, w.progress_index);
-    let extent = w.robot.radius_m + params.clearance_margin_m.max(0.0) + movers.iter().find(|m| m.id == conflict.mover_id).map_or(0.0, |m| m.trajectory.radius);
-    let s_clear = s_contact + 2.0 * extent + params.rejoin_margin_m;
+    let s_clear = zone_end + params.rejoin_margin_m;
     match wait_or_why(w, movers, params, s_clear) {
         Ok(wait_s) => Decision::Wait { conflict, wait_s },
         // Waiting does not help: swerving is the last resort.
-        Err(_) if too_close => try_repair(env, w, movers, params, repair, &conflict, &contact, speed).unwrap_or_else(|| lesser_evil(conflict, s_clear)),
+        Err(_) if too_close => try_repair(env, w, movers, params, repair, &conflict, zone_end, speed).unwrap_or_else(|| lesser_evil(conflict, s_clear)),
         Err(_) => lesser_evil(conflict, s_clear),
     }
 }
@@ -366,19 +376,16 @@ fn try_repair(
     params: &ReplanParams,
     repair: &dyn Repair,
     conflict: &Conflict,
-    contact: &Contact,
+    zone_end: f64,
     speed: f64,
 ) -> Option<Decision> {
     let path = w.path;
     let (s0, _, _) = project_onto_path(path, w.pose.x, w.pose.y, w.progress_index);
     let lead = (speed * (params.reaction_s + w.lag_s.max(0.0))).max(params.min_lead_m);
     let from_index = index_at_or_after(path, s0 + lead);
-    // Where the robot would be at contact, plus the discs' extent and the margin.
-    let (s_contact, _, _) = project_onto_path(path, contact.a.0, contact.a.1, w.progress_index);
-    let extent = w.robot.radius_m + params.clearance_margin_m.max(0.0) + movers.iter().find(|m| m.id == conflict.mover_id).map_or(0.0, |m| m.trajectory.radius);
     let mut rejoin_margin = params.rejoin_margin_m;
     for _ in 0..3 {
-        let rejoin_index = index_at_or_after(path, s_contact + 2.0 * extent + rejoin_margin).max(from_index + 1);
+        let rejoin_index = index_at_or_after(path, zone_end + rejoin_margin).max(from_index + 1);
         if rejoin_index >= path.len() || from_index >= rejoin_index {
             return None;
         }

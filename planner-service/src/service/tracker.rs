@@ -362,7 +362,7 @@ impl Tracker {
         // contact test per mover); only then, or when the wait is over, is it re-decided.
         if let Hold::Waiting(t_end) = watch.hold {
             if state.stamp < t_end {
-                let here = Trajectory::stationary(state.pose.x, state.pose.y, watch.robot.radius_m + self.params.clearance_margin_m.max(0.0));
+                let here = Trajectory::stationary(state.pose.x, state.pose.y, self.params.kept_radius(watch.robot.radius_m));
                 if movers.iter().all(|m| crate::predict::first_contact(&here, &m.trajectory, state.stamp, t_end).is_none()) {
                     return None;
                 }
