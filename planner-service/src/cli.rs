@@ -5,6 +5,7 @@
 //!                      (--start X,Y,THETA --goal X,Y,THETA | --requests FILE.jsonl | --scen FILE.scen)
 //!                      [--planner NAME] [--radius R] [--min-turning-radius R]
 //!                      [--time-limit S] [--allow-unknown]
+//!                      [--reverse [--reverse-penalty K] [--switch-penalty M]]
 //! ```
 //!
 //! Each query prints one line: a `PlanResponse` (`plan_id` `cli-<n>` with `n` counting
@@ -33,15 +34,21 @@
 //!
 //! `--time-limit S` (nomopp extension) bounds each query; without it (and without a
 //! request's `time_limit_s`) a query runs until it finishes.
+//!
+//! `--reverse` (nomopp extension, `hybrid_astar` only) lets the robot drive backward, with
+//! `--reverse-penalty` (cost multiplier of a reversed metre, default 2) and
+//! `--switch-penalty` (metres per change of direction, default 1); a request line's own
+//! `reverse` object does the same and the flags override it. A response whose path drives
+//! backward anywhere carries `directions`, one per pose (docs/protocol.md).
 use crate::collision::Env;
 use crate::error::PlanError;
 use crate::geom::Pose;
 use crate::grid::load::{load_map, map_id_for, scen::load_scen};
 use crate::grid::OccupancyGrid;
-use crate::search::{planner_for, Budget, Problem, RobotModel};
+use crate::search::{planner_with, Budget, Problem, RobotModel};
 use clap::{ArgGroup, Args};
-use nomopp_proto::msg::{PlanResponse, PlannerKind, RobotParams};
-use nomopp_proto::validate::{check_pose, decode_plan_request, Limits};
+use nomopp_proto::msg::{PlanResponse, PlanResponseExt, PlannerKind, ReverseMotion, RobotParams};
+use nomopp_proto::validate::{check_plan_request_ext, check_pose, decode_plan_request_ext, Limits};
 use std::io::{BufRead, Write};
 use std::sync::Arc;
 use std::time::Instant;
@@ -81,6 +88,26 @@ pub struct PlanArgs {
     /// Treat unknown cells (-1) as free.
     #[arg(long)]
     pub allow_unknown: bool,
+    /// Let hybrid_astar drive backward (Reeds-Shepp motions, off by default).
+    #[arg(long)]
+    pub reverse: bool,
+    /// Cost multiplier of a metre driven backward, at least 1 (default 2); needs --reverse.
+    #[arg(long, value_name = "K", value_parser = parse_finite, requires = "reverse")]
+    pub reverse_penalty: Option<f64>,
+    /// Extra cost of each change of direction, metres (default 1); needs --reverse.
+    #[arg(long, value_name = "M", value_parser = parse_non_negative, requires = "reverse")]
+    pub switch_penalty: Option<f64>,
+}
+
+impl PlanArgs {
+    /// The reverse-driving options the flags give (`None` without `--reverse`).
+    fn reverse_motion(&self) -> Option<ReverseMotion> {
+        self.reverse.then_some(ReverseMotion {
+            enabled: true,
+            penalty: self.reverse_penalty,
+            switch_penalty_m: self.switch_penalty,
+        })
+    }
 }
 
 /// Parses `X,Y,THETA` into a pose: three finite numbers, the angle wrapped into (-pi, pi].
@@ -135,6 +162,8 @@ struct Query {
     robot: RobotModel,
     time_limit_s: Option<f64>,
     allow_unknown: bool,
+    /// Reverse driving (hybrid_astar only); `None`: forward only.
+    reverse: Option<ReverseMotion>,
     /// Multiplies metres into the reported `length` (1, or 1/resolution with --scen).
     length_scale: f64,
 }
@@ -152,27 +181,30 @@ impl World {
     }
 }
 
-fn plan_one(world: &mut World, q: &Query, n: usize, map_id: &str) -> Result<PlanResponse, nomopp_proto::Error> {
-    let planner = planner_for(q.planner).map_err(|e| e.to_wire())?;
+fn plan_one(world: &mut World, q: &Query, n: usize, map_id: &str) -> Result<PlanResponseExt, nomopp_proto::Error> {
+    let planner = planner_with(q.planner, q.reverse.as_ref()).map_err(|e| e.to_wire())?;
     let env = world.env(q.allow_unknown);
     let problem = Problem { start: q.start, goal: q.goal, robot: q.robot };
     let budget = q.time_limit_s.map_or_else(Budget::unlimited, Budget::with_time_limit);
     let t0 = Instant::now();
     let sol = planner.plan(&problem, env, &budget).map_err(|e| e.to_wire())?;
     let planning_time_s = t0.elapsed().as_secs_f64();
-    Ok(PlanResponse {
-        plan_id: format!("cli-{n}"),
-        robot_id: "cli".into(),
-        map_id: map_id.to_string(),
-        planner: planner.name().to_string(),
-        path: sol.path,
-        length: sol.length_m * q.length_scale,
-        planning_time_s,
-        expansions: sol.expansions,
+    Ok(PlanResponseExt {
+        base: PlanResponse {
+            plan_id: format!("cli-{n}"),
+            robot_id: "cli".into(),
+            map_id: map_id.to_string(),
+            planner: planner.name().to_string(),
+            path: sol.path,
+            length: sol.length_m * q.length_scale,
+            planning_time_s,
+            expansions: sol.expansions,
+        },
+        directions: sol.directions,
     })
 }
 
-fn emit(out: &mut dyn Write, line: Result<PlanResponse, nomopp_proto::Error>) -> Result<(), String> {
+fn emit(out: &mut dyn Write, line: Result<PlanResponseExt, nomopp_proto::Error>) -> Result<(), String> {
     let text = match line {
         Ok(resp) => serde_json::to_string(&resp),
         Err(err) => serde_json::to_string(&err),
@@ -205,6 +237,9 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<(), String> {
     check_flag("radius", args.radius, false)?;
     check_flag("min-turning-radius", args.min_turning_radius, true)?;
     check_flag("time-limit", args.time_limit, true)?;
+    if let Some(k) = args.reverse_penalty.filter(|k| *k < 1.0) {
+        return Err(format!("--reverse-penalty {k} must be at least 1"));
+    }
     let grid = load_map(&args.map).map_err(|e| e.to_string())?;
     let map_id = map_id_for(&args.map);
     let res = grid.resolution();
@@ -225,6 +260,7 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<(), String> {
             robot: robot(RobotParams::DEFAULT_RADIUS_M),
             time_limit_s: args.time_limit,
             allow_unknown: args.allow_unknown,
+            reverse: args.reverse_motion(),
             length_scale: 1.0,
         };
         return emit(out, plan_one(&mut world, &q, 1, &map_id));
@@ -242,13 +278,21 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<(), String> {
                 continue;
             }
             n += 1;
-            let answer = match decode_plan_request(line.as_bytes(), &Limits::default()) {
+            let decoded = decode_plan_request_ext(line.as_bytes(), &Limits::default()).and_then(|mut ext| {
+                // The flags override the line's own planner and reverse options; the
+                // result is checked again as a whole (reverse only with hybrid_astar).
+                ext.base.planner = args.planner.unwrap_or(ext.base.planner);
+                ext.reverse = args.reverse_motion().or(ext.reverse);
+                check_plan_request_ext(ext)
+            });
+            let answer = match decoded {
                 Err(e) => Err(nomopp_proto::Error::new(e.code, format!("{path}:{}: {}", i + 1, e.message))),
-                Ok(req) => {
+                Ok(ext) => {
+                    let (req, reverse) = (ext.base, ext.reverse);
                     let q = Query {
                         start: req.start,
                         goal: req.goal,
-                        planner: args.planner.unwrap_or(req.planner),
+                        planner: req.planner,
                         robot: RobotModel {
                             radius_m: args.radius.unwrap_or(req.robot.radius_m()),
                             min_turning_radius_m: args
@@ -257,6 +301,7 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<(), String> {
                         },
                         time_limit_s: args.time_limit.or(req.time_limit_s),
                         allow_unknown: args.allow_unknown || req.allow_unknown,
+                        reverse,
                         length_scale: 1.0,
                     };
                     plan_one(&mut world, &q, n, &map_id)
@@ -290,6 +335,7 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<(), String> {
                 robot: robot(0.0),
                 time_limit_s: args.time_limit,
                 allow_unknown: args.allow_unknown,
+                reverse: args.reverse_motion(),
                 length_scale: 1.0 / res,
             };
             emit(out, plan_one(&mut world, &q, n, &map_id))?;

@@ -170,3 +170,58 @@ fn whole_command_errors() {
     assert!(cli::run(&bad_radius, &mut out).unwrap_err().contains("radius"));
     assert!(out.is_empty());
 }
+
+/// A 16 x 10 m room at 0.1 m, solid east of x = 9 m but for a 1 m wide dead-end bay along
+/// y = 5 m (too narrow to turn in), written as a contract Map file.
+fn garage_file(dir: &Path) -> String {
+    let (w, h) = (160u32, 100u32);
+    let data = (0..h)
+        .flat_map(|cy| (0..w).map(move |cx| if cx >= 90 && !((45..55).contains(&cy) && cx < 150) { 100 } else { 0 }))
+        .collect();
+    let map = nomopp_proto::msg::Map {
+        width: w,
+        height: h,
+        resolution: 0.1,
+        origin: nomopp_proto::msg::Point { x: 0.0, y: 0.0 },
+        data,
+    };
+    let path = dir.join("garage.json");
+    std::fs::write(&path, serde_json::to_vec(&map).unwrap()).unwrap();
+    path.display().to_string()
+}
+
+#[test]
+fn reverse_flags_and_request_fields_reach_the_planner() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan-cli-reverse");
+    std::fs::create_dir_all(&dir).unwrap();
+    let map = garage_file(&dir);
+    let (start, goal) = (Pose::new(14.0, 5.0, 0.0), Pose::new(4.0, 6.0, std::f64::consts::FRAC_PI_2));
+    let base = PlanArgs { map: map.clone(), start: Some(start), goal: Some(goal), time_limit: Some(20.0), ..Default::default() };
+    assert_eq!(run(&base)[0]["code"], "no_path", "forward only cannot leave the bay");
+    let line = run(&PlanArgs { reverse: true, ..base.clone() }).remove(0);
+    let dirs = line["directions"].as_array().unwrap_or_else(|| panic!("directions in {line}"));
+    assert_eq!(dirs.len(), line["path"].as_array().unwrap().len());
+    assert_eq!(dirs[0], "reverse", "it backs out of the bay");
+    // A huge reversing cost cannot make a forward path exist: still a plan, still reversing.
+    let costly = run(&PlanArgs { reverse: true, reverse_penalty: Some(50.0), ..base.clone() }).remove(0);
+    assert!(costly["directions"].is_array(), "{costly}");
+    // Not hybrid_astar: refused per query.
+    let astar = run(&PlanArgs { reverse: true, planner: Some(PlannerKind::Astar), ..base.clone() }).remove(0);
+    assert_eq!(astar["code"], "invalid_request", "{astar}");
+    let mut out = Vec::new();
+    assert!(cli::run(&PlanArgs { reverse: true, reverse_penalty: Some(0.5), ..base.clone() }, &mut out).is_err());
+
+    // The same through a request file: the line's own `reverse` object.
+    let req = |extra: &str| {
+        format!(
+            r#"{{"map_id":"g","start":{{"x":14,"y":5,"theta":0}},"goal":{{"x":4,"y":6,"theta":1.5707963267948966}},"time_limit_s":20{extra}}}"#
+        )
+    };
+    let text = [req(r#","reverse":{"enabled":true}"#), req(r#","planner":"astar","reverse":{"enabled":true}"#), req("")].join("\n");
+    let path = dir.join("reverse.jsonl");
+    std::fs::write(&path, text).unwrap();
+    let lines = run(&PlanArgs { map, requests: Some(path.display().to_string()), ..Default::default() });
+    assert!(lines[0]["directions"].is_array(), "{}", lines[0]);
+    assert_eq!(lines[1]["code"], "invalid_request", "{}", lines[1]);
+    assert_eq!(lines[2]["code"], "no_path", "{}", lines[2]);
+}

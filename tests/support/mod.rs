@@ -3,7 +3,7 @@
 //!
 //! Every await in a test goes through [`within`] (or an explicit timeout), so a broken
 //! service fails a test instead of hanging it.
-use nomopp_proto::msg::{Map, PlanResponse, Point, Pose};
+use nomopp_proto::msg::{Map, PlanResponse, PlanResponseExt, Point, Pose};
 use nomopp_proto::{keys, Error};
 use planner_service::service::{self, ServiceError, Settings, World};
 use std::future::IntoFuture;
@@ -208,6 +208,12 @@ impl Harness {
     pub async fn plan(&self, robot_id: &str, body: &serde_json::Value) -> Result<PlanResponse, Error> {
         self.plan_raw(robot_id, serde_json::to_vec(body).unwrap()).await
     }
+
+    /// Sends a plan query with a JSON body; the reply with the nomopp extensions.
+    pub async fn plan_ext(&self, robot_id: &str, body: &serde_json::Value) -> Result<PlanResponseExt, Error> {
+        let body = serde_json::to_vec(body).unwrap();
+        send_plan(&self.client, self.prefix(), robot_id, body).await.reply_ext().await
+    }
 }
 
 impl Drop for Harness {
@@ -245,12 +251,21 @@ pub async fn send_plan(session: &Session, prefix: &str, robot_id: &str, body: Ve
 impl SentPlan {
     /// The one reply.
     pub async fn reply(self) -> Result<PlanResponse, Error> {
+        self.reply_ext().await.map(|r| r.base)
+    }
+
+    /// The one reply, with the nomopp extensions (`directions`).
+    pub async fn reply_ext(self) -> Result<PlanResponseExt, Error> {
         let key = self.key;
         let reply = within("plan reply", self.replies.recv_async()).await.unwrap_or_else(|_| panic!("no reply to {key}"));
         match reply.result() {
             Ok(sample) => {
                 assert_eq!(sample.encoding(), &Encoding::APPLICATION_JSON);
-                Ok(serde_json::from_slice(&sample.payload().to_bytes()).expect("PlanResponse JSON"))
+                let resp: PlanResponseExt = serde_json::from_slice(&sample.payload().to_bytes()).expect("PlanResponse JSON");
+                if let Some(d) = &resp.directions {
+                    assert_eq!(d.len(), resp.base.path.len(), "one direction per pose");
+                }
+                Ok(resp)
             }
             Err(e) => Err(serde_json::from_slice(&e.payload().to_bytes()).expect("Error JSON")),
         }

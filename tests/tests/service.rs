@@ -6,10 +6,10 @@
 //! it is the answer to a worker panic or a lost pool, which no input reaches (the pool's
 //! panic path is covered by the unit test in `planner-service/src/service/workers.rs`).
 use nomopp_e2e::*;
-use nomopp_proto::msg::{Map, PlanResponse};
+use nomopp_proto::msg::{Direction, Map, PlanResponse};
 use nomopp_proto::{keys, Error, ErrorCode};
 use planner_service::grid::OccupancyGrid;
-use planner_service::path_check::{check_path, PathContract};
+use planner_service::path_check::{check_path, check_path_with_directions, PathContract};
 use planner_service::service::MapPublisher;
 use serde_json::json;
 use std::time::Duration;
@@ -107,6 +107,66 @@ async fn plan_round_trip_returns_a_valid_tracked_path() {
         ..astar_contract(&map, (1.0, 1.0, 0.0), (9.0, 9.0, 0.0), 0.3)
     };
     check_path(&grid(&map), &hy.path, &c).unwrap();
+    h.stop().await.unwrap();
+}
+
+/// A 16 x 10 m room at 0.1 m whose east part is solid but for a 1 m wide dead-end bay
+/// along y = 5 m: too narrow to turn in with a 1 m turning radius.
+fn garage_map() -> Map {
+    let mut m = open_map(160, 100, 0.1);
+    block(&mut m, 90..160, 0..45);
+    block(&mut m, 90..160, 55..100);
+    block(&mut m, 150..160, 45..55);
+    m
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn reverse_driving_is_planned_over_the_wire_when_asked() {
+    let h = Harness::start(settings("reverse")).await;
+    let map = garage_map();
+    h.put_map("garage", &map).await;
+    let (s, g) = ((14.0, 5.0, 0.0), (4.0, 6.0, std::f64::consts::FRAC_PI_2));
+    let mut req = request("garage", "hybrid_astar", s, g);
+    req["track"] = json!(false);
+    req["time_limit_s"] = json!(20.0);
+    // A v1 request: forward only, and the bay has no way out forward.
+    assert_eq!(code(h.plan("r1", &req).await), ErrorCode::NoPath);
+
+    req["reverse"] = json!({"enabled": true});
+    let resp = h.plan_ext("r1", &req).await.expect("a reverse plan");
+    let dirs = resp.directions.as_ref().expect("the path drives backward, so directions are sent");
+    let c = PathContract {
+        goal_tolerance_m: 1e-6,
+        goal_heading_tolerance_rad: Some(1e-6),
+        max_curvature: Some(1.0),
+        ..astar_contract(&map, s, g, 0.3)
+    };
+    check_path_with_directions(&grid(&map), &resp.base.path, Some(dirs), &c).unwrap();
+    for (p, d) in resp.base.path.iter().zip(dirs) {
+        if p.x > 9.5 {
+            assert_eq!(*d, Direction::Reverse, "inside the bay at ({:.2}, {:.2})", p.x, p.y);
+        }
+    }
+
+    // Out of the bay's reach, reverse is allowed but not needed: no directions at all.
+    let mut open = request("garage", "hybrid_astar", (2.0, 2.0, 0.0), (7.0, 2.0, 0.0));
+    open["track"] = json!(false);
+    open["reverse"] = json!({"enabled": true});
+    let fwd = h.plan_ext("r2", &open).await.expect("a forward plan");
+    assert!(fwd.directions.is_none(), "{:?}", fwd.directions);
+
+    // Reverse is refused where it cannot be honoured: another planner, a tracked plan
+    // (local replanning repairs forward paths), a penalty below 1.
+    let mut astar = req.clone();
+    astar["planner"] = json!("astar");
+    assert_eq!(code(h.plan("r1", &astar).await), ErrorCode::InvalidRequest);
+    let mut tracked = req.clone();
+    tracked["track"] = json!(true);
+    assert_eq!(code(h.plan("r1", &tracked).await), ErrorCode::InvalidRequest);
+    assert!(h.world.tracked_plan("r1").is_none());
+    let mut low = req.clone();
+    low["reverse"] = json!({"enabled": true, "penalty": 0.5});
+    assert_eq!(code(h.plan("r1", &low).await), ErrorCode::InvalidRequest);
     h.stop().await.unwrap();
 }
 

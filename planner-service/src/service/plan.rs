@@ -13,8 +13,8 @@ use super::ingest::MapLoader;
 use super::settings::Settings;
 use super::workers::{Admitted, JobError, Pool};
 use super::world::{MapVersion, TrackedPlan, World};
-use crate::search::{planner_for, Budget, Problem, RobotModel};
-use nomopp_proto::msg::{PlanRequest, PlanResponse};
+use crate::search::{planner_with, Budget, Problem, RobotModel};
+use nomopp_proto::msg::{PlanRequestExt, PlanResponse, PlanResponseExt};
 use nomopp_proto::{keys, validate, Error, ErrorCode};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -50,7 +50,7 @@ impl PlanContext {
 /// A request as far as the loop got with it.
 enum Pending {
     /// Decoded, with the map looked up at arrival (`None`: not held then).
-    Decoded(PlanRequest, Option<Arc<MapVersion>>),
+    Decoded(PlanRequestExt, Option<Arc<MapVersion>>),
     /// Too big to decode inline.
     Raw(Vec<u8>),
 }
@@ -106,9 +106,9 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
         ))),
         Some(p) if p.len() <= INLINE_DECODE_BYTES => {
             let bytes = p.to_bytes();
-            let decoded = validate::decode_plan_request(&bytes, limits);
+            let decoded = validate::decode_plan_request_ext(&bytes, limits).and_then(refuse_tracked_reverse);
             decoded.map(|req| {
-                let map = ctx.world.map(&req.map_id);
+                let map = ctx.world.map(&req.base.map_id);
                 Pending::Decoded(req, map)
             })
         }
@@ -119,9 +119,9 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
         Err(e) => return reject_holding(query, e, Some(admitted)),
     };
     if let Pending::Decoded(req, _) = &pending {
-        if !ctx.settings.serves(&req.map_id) {
+        if !ctx.settings.serves(&req.base.map_id) {
             // Another shard's map: end the query without a reply (module docs of `service`).
-            tracing::trace!(key, map_id = req.map_id, "plan query for a map this shard does not serve: left to the others");
+            tracing::trace!(key, map_id = req.base.map_id, "plan query for a map this shard does not serve: left to the others");
             return;
         }
     }
@@ -137,7 +137,7 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
                 if let Err(err) = query.reply(query.key_expr().clone(), body).encoding(Encoding::APPLICATION_JSON).await {
                     tracing::warn!(key = %query.key_expr(), error = %err, "reply failed");
                 }
-                tracing::debug!(plan_id = resp.plan_id, robot_id = resp.robot_id, planning_time_s = resp.planning_time_s,
+                tracing::debug!(plan_id = resp.base.plan_id, robot_id = resp.base.robot_id, planning_time_s = resp.base.planning_time_s,
                     total_s = started.elapsed().as_secs_f64(), "plan answered");
             }
             Err(e) => {
@@ -155,21 +155,24 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
 }
 
 /// Plans one request; `Ok(None)` when it names a map this shard does not serve.
-async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending: Pending) -> Result<Option<PlanResponse>, Error> {
-    let (req, map) = match pending {
-        Pending::Decoded(req, map) => (req, map),
+async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending: Pending) -> Result<Option<PlanResponseExt>, Error> {
+    let (ext, map) = match pending {
+        Pending::Decoded(ext, map) => (ext, map),
         Pending::Raw(bytes) => {
             let limits = *ctx.world.limits();
-            let req = tokio::task::spawn_blocking(move || validate::decode_plan_request(&bytes, &limits))
-                .await
-                .map_err(|e| Error::new(ErrorCode::Internal, format!("request decoding failed: {e}")))??;
-            if !ctx.settings.serves(&req.map_id) {
+            let ext = tokio::task::spawn_blocking(move || {
+                validate::decode_plan_request_ext(&bytes, &limits).and_then(refuse_tracked_reverse)
+            })
+            .await
+            .map_err(|e| Error::new(ErrorCode::Internal, format!("request decoding failed: {e}")))??;
+            if !ctx.settings.serves(&ext.base.map_id) {
                 return Ok(None);
             }
-            let map = ctx.world.map(&req.map_id);
-            (req, map)
+            let map = ctx.world.map(&ext.base.map_id);
+            (ext, map)
         }
     };
+    let (req, reverse) = (ext.base, ext.reverse);
     let map = match map {
         Some(m) => m,
         None => {
@@ -181,7 +184,7 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
             })?
         }
     };
-    let planner = planner_for(req.planner).map_err(|e| e.to_wire())?;
+    let planner = planner_with(req.planner, reverse.as_ref()).map_err(|e| e.to_wire())?;
     let limit_s = ctx.settings.time_limit_for(req.time_limit_s);
     let problem = Problem {
         start: req.start,
@@ -236,14 +239,28 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
             tracing::warn!(robot_id, plan_id, %reason, "plan answered but not tracked");
         }
     }
-    Ok(Some(PlanResponse {
-        plan_id,
-        robot_id,
-        map_id: req.map_id,
-        planner: req.planner.as_str().to_string(),
-        path: sol.path,
-        length: sol.length_m,
-        planning_time_s,
-        expansions: sol.expansions,
+    Ok(Some(PlanResponseExt {
+        base: PlanResponse {
+            plan_id,
+            robot_id,
+            map_id: req.map_id,
+            planner: req.planner.as_str().to_string(),
+            path: sol.path,
+            length: sol.length_m,
+            planning_time_s,
+            expansions: sol.expansions,
+        },
+        directions: sol.directions,
     }))
+}
+
+/// Refuses a request for a tracked plan with reverse driving: local replanning repairs and
+/// predicts forward driving only, and a Replan carries no directions (docs/protocol.md).
+fn refuse_tracked_reverse(ext: PlanRequestExt) -> Result<PlanRequestExt, Error> {
+    if ext.base.track && ext.reverse.is_some_and(|r| r.enabled) {
+        return Err(Error::invalid(
+            "reverse driving with track: true is not supported: local replanning repairs forward-driven paths only",
+        ));
+    }
+    Ok(ext)
 }
