@@ -99,12 +99,14 @@ fn main() {
             let (mut follow, mut wait, mut stop) = (0, 0, 0);
             let mut times = Vec::new();
             let mut repair_times = Vec::new();
+            let arc = planner_service::predict::cumulative_arc(&path);
             for &sb in &cases {
                 let (bx, by, _) = point_at_arc_length(&path, sb);
                 let (rx, ry, i) = point_at_arc_length(&path, sb - 6.0);
                 let movers = [Mover { id: "box".into(), trajectory: Trajectory::stationary(bx, by, 0.5), needs_sensing: true }];
                 let w = Watched {
                     path: &path,
+                    arc: &arc,
                     robot,
                     sensor: Sensor { range_m: 10.0, fov_deg: 360.0 },
                     cruise_speed_mps: 1.0,

@@ -6,8 +6,10 @@
 //! next Replan), and the world clock never goes back between the rates.
 //!
 //! Reported: trigger-to-Replan latency (an update's arrival in the service's world to the
-//! Replan's publication) p50 / p99, the same for every examined update, Replans per second,
-//! and how the p99 moves as the obstacles' update rate rises.
+//! Replan's publication) p50 / p99, the decision's own compute time for those Replans (the
+//! rest is queueing behind other updates), the same latency for every examined update,
+//! Replans per second, and how it moves as the obstacles' update rate rises. Each row runs
+//! 10 s of wall time; a first 3 s at 10 Hz (all robots starting at once) is not reported.
 //!
 //! `cargo bench -p planner-service --bench replan_latency`
 use nomopp_proto::keys;
@@ -145,12 +147,15 @@ async fn main() {
         .iter()
         .map(|(id, p)| BenchRobot { id: id.clone(), plan_id: p.plan_id.clone(), path: p.path.clone(), s: 0.0, revision: 0, hold_until: 0.0 })
         .collect();
-    println!("{:>12} {:>10} {:>10} {:>9} {:>9} {:>10} {:>10} {:>9}", "obstacle Hz", "updates/s", "replans/s", "rp p50 ms", "rp p99 ms", "all p50 ms", "all p99 ms", "coalesced");
+    println!(
+        "{:>12} {:>10} {:>10} {:>9} {:>9} {:>10} {:>10} {:>10} {:>10} {:>9}",
+        "obstacle Hz", "updates/s", "replans/s", "rp p50 ms", "rp p99 ms", "dec p50 ms", "dec p99 ms", "all p50 ms", "all p99 ms", "coalesced"
+    );
     // One world clock across the rates: stamps never go back (the service refuses stale ones).
     let mut t_base = 0.0;
-    for rate_hz in [10.0, 20.0, 50.0, 100.0] {
+    for (rate_hz, run_s, report) in [(10.0, 3.0, false), (10.0, 10.0, true), (20.0, 10.0, true), (50.0, 10.0, true), (100.0, 10.0, true)] {
         let _ = world.tracker_stats().take();
-        let run_s = 5.0;
+        let mut decide_s: Vec<f32> = Vec::new();
         let t_start = Instant::now();
         let mut tick = 0u64;
         let mut sent = 0u64;
@@ -161,6 +166,7 @@ async fn main() {
             let t = t_base + tick as f64 / rate_hz;
             while let Ok(Some(s)) = replans.try_recv() {
                 let Ok(rp) = serde_json::from_slice::<Replan>(&s.payload().to_bytes()) else { continue };
+                decide_s.push(rp.planning_time_s.unwrap_or(f64::NAN) as f32);
                 if let Some(r) = fleet.iter_mut().find(|r| r.id == rp.robot_id && r.plan_id == rp.plan_id && rp.revision > r.revision) {
                     r.apply(&rp, t);
                 }
@@ -195,15 +201,20 @@ async fn main() {
         tokio::time::sleep(Duration::from_millis(300)).await;
         let stats = world.tracker_stats();
         let (all, mut rp) = stats.take();
+        if !report {
+            continue;
+        }
         let replans_n = rp.len();
         let mut both: Vec<f32> = all.iter().chain(rp.iter()).copied().collect();
         println!(
-            "{:>12.0} {:>10.0} {:>10.1} {:>9.3} {:>9.3} {:>10.3} {:>10.3} {:>9}",
+            "{:>12.0} {:>10.0} {:>10.1} {:>9.3} {:>9.3} {:>10.3} {:>10.3} {:>10.3} {:>10.3} {:>9}",
             rate_hz,
             sent as f64 / run_s,
             replans_n as f64 / run_s,
             pct(&mut rp, 0.5),
             pct(&mut rp, 0.99),
+            pct(&mut decide_s, 0.5),
+            pct(&mut decide_s, 0.99),
             pct(&mut both, 0.5),
             pct(&mut both, 0.99),
             stats.coalesced()

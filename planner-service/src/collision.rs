@@ -62,7 +62,7 @@ fn segment_hits_box(ax: f64, ay: f64, bx: f64, by: f64, x0: f64, y0: f64, x1: f6
 }
 
 /// Distance between segment `ab` and the square `[x0, x0+s] x [y0, y0+s]`.
-fn segment_square_distance(ax: f64, ay: f64, bx: f64, by: f64, x0: f64, y0: f64, s: f64) -> f64 {
+pub fn segment_square_distance(ax: f64, ay: f64, bx: f64, by: f64, x0: f64, y0: f64, s: f64) -> f64 {
     if segment_hits_box(ax, ay, bx, by, x0, y0, x0 + s, y0 + s) {
         return 0.0;
     }

@@ -12,6 +12,8 @@
 //! - [`search`]: the [`search::Planner`] trait and the planners: grid A*, Hybrid-A*.
 //! - [`path_check`]: an independent checker of the path contract, for tests.
 //! - [`predict`]: motion in message time and closed-form first contact of two discs.
+//! - [`patrol`]: movers that go back and forth, recognised from their track and predicted
+//!   bouncing on their beat.
 //! - [`sensing`]: sensor range and field of view.
 //! - [`replan`]: NO-MOPP local replanning: predicted conflicts, follow / wait / stop, and
 //!   the sub-path repair.
@@ -26,6 +28,7 @@ pub mod error;
 pub mod geom;
 pub mod grid;
 pub mod path_check;
+pub mod patrol;
 pub mod predict;
 pub mod replan;
 pub mod search;

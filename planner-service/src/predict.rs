@@ -74,11 +74,23 @@ impl Trajectory {
     /// to `t_max`, for predictions that never look further (O(horizon) instead of O(path)).
     /// Past the cut the disc is taken to stand still, so only query up to `t_max`.
     pub fn along_path_until(path: &[Pose], s0: f64, t0: f64, speed: f64, radius: f64, t_max: f64) -> Self {
-        let mut knots = Vec::new();
         if path.is_empty() {
             return Self::stationary(0.0, 0.0, radius);
         }
-        let (x0, y0, i0) = point_at_arc_length(path, s0);
+        Self::along_from(path, point_at_arc_length(path, s0), t0, speed, radius, t_max)
+    }
+
+    /// [`Trajectory::along_path_until`] with the path's [`cumulative_arc`].
+    pub fn along_measured_until(path: &[Pose], arc: &[f64], s0: f64, t0: f64, speed: f64, radius: f64, t_max: f64) -> Self {
+        if path.is_empty() {
+            return Self::stationary(0.0, 0.0, radius);
+        }
+        Self::along_from(path, point_at_measured(path, arc, s0), t0, speed, radius, t_max)
+    }
+
+    /// From `(x0, y0)` on segment `i0` of `path` at `t0`, the rest of the path at `speed`.
+    fn along_from(path: &[Pose], (x0, y0, i0): (f64, f64, usize), t0: f64, speed: f64, radius: f64, t_max: f64) -> Self {
+        let mut knots = Vec::with_capacity((path.len() - i0 + 1).min(256));
         knots.push((t0, x0, y0));
         if speed > 0.0 {
             let mut t = t0;
@@ -98,6 +110,24 @@ impl Trajectory {
             }
         }
         Trajectory { knots, v_before: (0.0, 0.0), v_after: (0.0, 0.0), radius }
+    }
+
+    /// A disc through `(t, x, y)` knots, standing still before the first and after the
+    /// last. `None` unless there is at least one knot, all finite, strictly increasing in `t`
+    /// (a knot at the same time as the one before it is dropped).
+    pub fn from_knots(knots: Vec<(f64, f64, f64)>, radius: f64) -> Option<Self> {
+        let mut kept: Vec<(f64, f64, f64)> = Vec::with_capacity(knots.len());
+        for k in knots {
+            if !(k.0.is_finite() && k.1.is_finite() && k.2.is_finite()) {
+                return None;
+            }
+            match kept.last() {
+                Some(p) if k.0 < p.0 => return None,
+                Some(p) if k.0 == p.0 => continue,
+                _ => kept.push(k),
+            }
+        }
+        (!kept.is_empty()).then_some(Trajectory { knots: kept, v_before: (0.0, 0.0), v_after: (0.0, 0.0), radius })
     }
 
     /// Centre at time `t`.
@@ -129,6 +159,16 @@ impl Trajectory {
             }
         }
         bb
+    }
+
+    /// The centre's positions at `t0`, at every knot strictly between, and at `t1`: the
+    /// polyline it moves along over `[t0, t1]` (straight between consecutive points).
+    pub fn polyline(&self, t0: f64, t1: f64) -> Vec<(f64, f64)> {
+        let (t0, t1) = if t0 <= t1 { (t0, t1) } else { (t1, t0) };
+        let mut pts = vec![self.position(t0)];
+        pts.extend(self.knots.iter().filter(|k| k.0 > t0 && k.0 < t1).map(|k| (k.1, k.2)));
+        pts.push(self.position(t1));
+        pts
     }
 
     /// Velocity on the piece that starts at `t` (right derivative).
@@ -239,6 +279,51 @@ pub fn project_onto_path(path: &[Pose], x: f64, y: f64, from_index: usize) -> (f
     for i in 0..from_index.min(path.len().saturating_sub(1)) {
         s_before += norm(path[i + 1].x - path[i].x, path[i + 1].y - path[i].y);
     }
+    project_from(path, x, y, from_index, s_before)
+}
+
+/// Arc length from the start of `path` to each of its poses (`arc[0] = 0`): with it, the
+/// lookups below cost O(log n) or O(what is searched) instead of a walk from the start.
+pub fn cumulative_arc(path: &[Pose]) -> Vec<f64> {
+    let mut arc = Vec::with_capacity(path.len());
+    let mut s = 0.0;
+    for (i, p) in path.iter().enumerate() {
+        if i > 0 {
+            s += norm(p.x - path[i - 1].x, p.y - path[i - 1].y);
+        }
+        arc.push(s);
+    }
+    arc
+}
+
+/// [`project_onto_path`] with the path's [`cumulative_arc`]: the same answer, without
+/// summing the path up to `from_index`.
+pub fn project_onto_measured(path: &[Pose], arc: &[f64], x: f64, y: f64, from_index: usize) -> (f64, usize, f64) {
+    debug_assert_eq!(path.len(), arc.len());
+    let i = from_index.min(path.len().saturating_sub(1));
+    project_from(path, x, y, from_index, arc.get(i).copied().unwrap_or(0.0))
+}
+
+/// [`point_at_arc_length`] with the path's [`cumulative_arc`], by binary search.
+pub fn point_at_measured(path: &[Pose], arc: &[f64], s: f64) -> (f64, f64, usize) {
+    debug_assert_eq!(path.len(), arc.len());
+    let n = path.len();
+    if n < 2 {
+        return path.first().map_or((0.0, 0.0, 0), |p| (p.x, p.y, 0));
+    }
+    let s = s.max(0.0);
+    if s >= arc[n - 1] {
+        return (path[n - 1].x, path[n - 1].y, n - 1);
+    }
+    // The segment i with arc[i] <= s < arc[i + 1] (first such, as the walk finds it).
+    let i = arc.partition_point(|a| *a < s).saturating_sub(1).min(n - 2);
+    let (p, q) = (path[i], path[i + 1]);
+    let d = arc[i + 1] - arc[i];
+    let w = if d > 0.0 { ((s - arc[i]) / d).clamp(0.0, 1.0) } else { 0.0 };
+    (p.x + w * (q.x - p.x), p.y + w * (q.y - p.y), i)
+}
+
+fn project_from(path: &[Pose], x: f64, y: f64, from_index: usize, s_before: f64) -> (f64, usize, f64) {
     let mut best = (s_before, from_index.min(path.len().saturating_sub(1)), f64::INFINITY);
     let mut s = s_before;
     for i in from_index..path.len().saturating_sub(1) {
@@ -273,6 +358,35 @@ mod tests {
             let (pa, pb) = (a.position(*t), b.position(*t));
             (pa.0 - pb.0).hypot(pa.1 - pb.1) <= a.radius + b.radius
         })
+    }
+
+    #[test]
+    fn measured_lookups_agree_with_the_walks() {
+        // A wiggly path with a repeated pose (a zero-length segment).
+        let mut path: Vec<Pose> = (0..60).map(|i| Pose::new(i as f64 * 0.1, (i as f64 * 0.3).sin(), 0.0)).collect();
+        path.insert(20, path[20]);
+        let arc = cumulative_arc(&path);
+        assert_eq!(arc.len(), path.len());
+        for k in 0..=130 {
+            let s = k as f64 * 0.05 - 0.2;
+            let (a, b) = (point_at_arc_length(&path, s), point_at_measured(&path, &arc, s));
+            assert!((a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12, "s {s}: {a:?} {b:?}");
+            for from in [0, 7, 20, 21, 45] {
+                let (x, y) = (s * 0.9, 0.3 + s.cos() * 0.2);
+                let (p, q) = (project_onto_path(&path, x, y, from), project_onto_measured(&path, &arc, x, y, from));
+                assert_eq!(p.1, q.1);
+                assert!((p.0 - q.0).abs() < 1e-9 && (p.2 - q.2).abs() < 1e-12);
+            }
+            let (t1, t2) = (
+                Trajectory::along_path_until(&path, s, 1.0, 0.7, 0.3, 5.0),
+                Trajectory::along_measured_until(&path, &arc, s, 1.0, 0.7, 0.3, 5.0),
+            );
+            for j in 0..60 {
+                let t = 0.9 + j as f64 * 0.1;
+                let (a, b) = (t1.position(t), t2.position(t));
+                assert!((a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9, "t {t}: {a:?} {b:?}");
+            }
+        }
     }
 
     #[test]

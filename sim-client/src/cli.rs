@@ -67,6 +67,10 @@ pub struct RunArgs {
     /// Start the planner service in this process on a loopback port and use it.
     #[arg(long)]
     pub embedded_planner: bool,
+    /// With --embedded-planner: predict obstacles on straight lines only (the service's
+    /// --linear-prediction), for comparing against the patrol-aware prediction.
+    #[arg(long, requires = "embedded_planner")]
+    pub linear_prediction: bool,
     /// Seconds to wait for a planner (liveliness token) and for each plan.
     #[arg(long, default_value_t = 60.0)]
     pub planner_wait_s: f64,
@@ -180,6 +184,10 @@ pub async fn run(args: RunArgs) -> anyhow::Result<bool> {
         let settings = planner_service::service::Settings {
             prefix: args.prefix.clone(),
             instance: format!("embedded-{}", std::process::id()),
+            replan: planner_service::replan::ReplanParams {
+                predict_patrols: !args.linear_prediction,
+                ..Default::default()
+            },
             ..Default::default()
         };
         let p = EmbeddedPlanner::start(settings).await.map_err(anyhow::Error::msg)?;

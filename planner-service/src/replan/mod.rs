@@ -24,7 +24,7 @@ pub mod window;
 
 use crate::collision::Env;
 use crate::geom::Pose;
-use crate::predict::{first_contact, project_onto_path, Contact, Trajectory};
+use crate::predict::{cumulative_arc, first_contact, point_at_measured, project_onto_measured, Contact, Trajectory};
 use crate::search::RobotModel;
 use crate::sensing::Sensor;
 
@@ -57,6 +57,9 @@ pub struct ReplanParams {
     /// Deceleration assumed of a robot told to wait, m/s²: it comes to rest `v²/2a` past
     /// where the Replan reaches it, and the wait is judged from there. Default 1.5.
     pub brake_decel_mps2: f64,
+    /// Whether the service predicts an obstacle seen patrolling back and forth on its beat
+    /// ([`crate::patrol`]) rather than on its straight line. Default true.
+    pub predict_patrols: bool,
 }
 
 impl ReplanParams {
@@ -78,6 +81,7 @@ impl Default for ReplanParams {
             clearance_margin_m: 0.1,
             assumed_speed_mps: 1.0,
             brake_decel_mps2: 1.5,
+            predict_patrols: true,
         }
     }
 }
@@ -99,6 +103,9 @@ pub struct Mover {
 pub struct Watched<'a> {
     /// The path it follows.
     pub path: &'a [Pose],
+    /// Arc length from the path's start to each of its poses
+    /// ([`crate::predict::cumulative_arc`] of `path`).
+    pub arc: &'a [f64],
     /// Its disc and turning radius.
     pub robot: RobotModel,
     /// Its sensor.
@@ -207,21 +214,70 @@ fn effective_speed(w: &Watched<'_>, params: &ReplanParams) -> f64 {
     }
 }
 
+/// The cheap first test of a contact search: the box the robot's disc sweeps over a time
+/// window. A mover whose own swept box (exact, [`Trajectory::bounds`]) stays apart from it
+/// cannot touch the robot in that window, so the closed-form search is skipped for it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BroadPhase {
+    t0: f64,
+    t1: f64,
+    /// The robot centre's box grown by its radius: `(min_x, min_y, max_x, max_y)`.
+    swept: (f64, f64, f64, f64),
+}
+
+impl BroadPhase {
+    /// What [`earliest_conflict`] predicts of the robot (its path from its last state, with
+    /// the margin-grown disc), over the horizon and `extra_s` seconds more (and as much more
+    /// path): a mover it rules out cannot conflict with the robot now, nor for `extra_s` of
+    /// the robot's further driving along its path.
+    pub fn for_robot(w: &Watched<'_>, params: &ReplanParams, extra_s: f64) -> Self {
+        let (s0, _, _) = project_onto_measured(w.path, w.arc, w.pose.x, w.pose.y, w.progress_index);
+        let t1 = w.stamp + params.horizon_s + extra_s.max(0.0);
+        let speed = effective_speed(w, params);
+        let keep = params.kept_radius(w.robot.radius_m);
+        let me = Trajectory::along_measured_until(w.path, w.arc, s0, w.stamp, speed, keep, t1);
+        Self::new(&me, w.stamp, t1)
+    }
+
+    fn new(me: &Trajectory, t0: f64, t1: f64) -> Self {
+        Self::around(me.bounds(t0, t1), me.radius, t0, t1)
+    }
+
+    /// A robot whose centre stays in `centre_box` over `[t0, t1]`.
+    fn around(centre_box: (f64, f64, f64, f64), r: f64, t0: f64, t1: f64) -> Self {
+        let (x0, y0, x1, y1) = centre_box;
+        BroadPhase { t0, t1, swept: (x0 - r, y0 - r, x1 + r, y1 + r) }
+    }
+
+    /// False only when `other` cannot touch the robot between `t0` and `t1`.
+    pub fn may_meet(&self, other: &Trajectory) -> bool {
+        let (x0, y0, x1, y1) = other.bounds(self.t0, self.t1);
+        let r = other.radius;
+        let b = self.swept;
+        !(x1 + r < b.0 || y1 + r < b.1 || x0 - r > b.2 || y0 - r > b.3)
+    }
+}
+
 /// The earliest predicted contact between the robot (driving its path) and any relevant
 /// mover within the horizon.
 pub fn earliest_conflict(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams) -> Option<(Conflict, Contact, usize)> {
-    let (s0, _, _) = project_onto_path(w.path, w.pose.x, w.pose.y, w.progress_index);
+    let (s0, _, _) = project_onto_measured(w.path, w.arc, w.pose.x, w.pose.y, w.progress_index);
     let speed = effective_speed(w, params);
     // The robot's disc grown by the margin: contacts are predicted at that separation.
     let keep = params.kept_radius(w.robot.radius_m);
-    let me = Trajectory::along_path_until(w.path, s0, w.stamp, speed, keep, w.stamp + params.horizon_s);
+    let t_end = w.stamp + params.horizon_s;
+    let me = Trajectory::along_measured_until(w.path, w.arc, s0, w.stamp, speed, keep, t_end);
+    let near = BroadPhase::new(&me, w.stamp, t_end);
     let mut best: Option<(Conflict, Contact, usize)> = None;
     for (i, m) in movers.iter().enumerate() {
+        if !near.may_meet(&m.trajectory) {
+            continue;
+        }
         let (mx, my) = m.trajectory.position(w.stamp);
         if m.needs_sensing && !w.sensor.sees(&w.pose, mx, my, m.trajectory.radius) {
             continue;
         }
-        let Some(c) = first_contact(&me, &m.trajectory, w.stamp, w.stamp + params.horizon_s) else { continue };
+        let Some(c) = first_contact(&me, &m.trajectory, w.stamp, t_end) else { continue };
         if best.as_ref().is_some_and(|b| b.1.t <= c.t) {
             continue;
         }
@@ -258,7 +314,7 @@ enum NoWait {
 /// `s_clear` metres along its path (past the conflict the wait is for; what lies beyond is
 /// decided when it comes near, with fresher predictions of those movers).
 fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams, s_clear: f64) -> Result<f64, NoWait> {
-    let (s0, _, _) = project_onto_path(w.path, w.pose.x, w.pose.y, w.progress_index);
+    let (s0, _, _) = project_onto_measured(w.path, w.arc, w.pose.x, w.pose.y, w.progress_index);
     let speed = effective_speed(w, params);
     let relevant: Vec<&Mover> = movers
         .iter()
@@ -275,13 +331,22 @@ fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams, s_clear
     let decel = params.brake_decel_mps2.max(0.1);
     let s_rest = s0 + v * lag + v * v / (2.0 * decel);
     let t_rest = w.stamp + if v > 0.0 { lag + v / (2.0 * decel) } else { 0.0 };
-    let (rx, ry, _) = crate::predict::point_at_arc_length(w.path, s_rest);
+    let (rx, ry, _) = point_at_measured(w.path, w.arc, s_rest);
     let keep = params.kept_radius(w.robot.radius_m);
     let here = Trajectory::stationary(rx, ry, keep);
     let horizon_end = w.stamp + params.horizon_s;
+    let steps = (params.horizon_s / params.wait_step_s).ceil() as usize;
+    // Braking, standing and driving after any wait, the robot stays on the stretch of path
+    // from `s0` to `s_far`, at times up to `t_last`: a mover whose box over those times stays
+    // apart from that stretch's box takes no part in the search.
+    let s_far = s_clear.min(s_rest + speed * params.horizon_s).max(s_rest);
+    let t_last = (w.stamp + lag + steps as f64 * params.wait_step_s).max(t_rest) + params.horizon_s;
+    let stretch = Trajectory::along_measured_until(w.path, w.arc, s0, 0.0, 1.0, keep, s_far - s0);
+    let near = BroadPhase::around(stretch.bounds(0.0, s_far - s0), keep, w.stamp, t_last);
+    let relevant: Vec<&Mover> = relevant.into_iter().filter(|m| near.may_meet(&m.trajectory)).collect();
     // Standing still is safe until the first mover would reach the robot on its way to rest
     // or where it stands.
-    let approach = (v > 0.0).then(|| Trajectory::along_path_until(w.path, s0, w.stamp, v, keep, t_rest));
+    let approach = (v > 0.0).then(|| Trajectory::along_measured_until(w.path, w.arc, s0, w.stamp, v, keep, t_rest));
     let t_hit = relevant
         .iter()
         .filter_map(|m| {
@@ -289,7 +354,6 @@ fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams, s_clear
             on_way.or_else(|| first_contact(&here, &m.trajectory, t_rest, horizon_end.max(t_rest)).map(|c| c.t))
         })
         .fold(f64::INFINITY, f64::min);
-    let steps = (params.horizon_s / params.wait_step_s).ceil() as usize;
     // The mover that spoiled the last candidate wait is tried first on the next one.
     let mut last_bad = 0usize;
     for k in 1..=steps {
@@ -300,7 +364,7 @@ fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams, s_clear
             return Err(if t_hit.is_finite() { NoWait::HitStanding(t_hit) } else { NoWait::NeverClear });
         }
         let t_check = t_go + params.horizon_s.min((s_clear - s_rest).max(0.0) / speed.max(1e-3));
-        let me = Trajectory::along_path_until(w.path, s_rest, t_go, speed, keep, t_check);
+        let me = Trajectory::along_measured_until(w.path, w.arc, s_rest, t_go, speed, keep, t_check);
         let hits = |m: &Mover| first_contact(&me, &m.trajectory, t_go, t_check).is_some();
         if relevant.get(last_bad).is_some_and(|m| hits(m)) {
             continue;
@@ -314,15 +378,8 @@ fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams, s_clear
 }
 
 /// Index of the first pose at or after arc length `s` (the last pose if past the end).
-fn index_at_or_after(path: &[Pose], s: f64) -> usize {
-    let mut acc = 0.0;
-    for i in 0..path.len().saturating_sub(1) {
-        if acc >= s {
-            return i;
-        }
-        acc += ((path[i + 1].x - path[i].x).powi(2) + (path[i + 1].y - path[i].y).powi(2)).sqrt();
-    }
-    path.len().saturating_sub(1)
+fn index_at_or_after(arc: &[f64], s: f64) -> usize {
+    arc.partition_point(|a| *a < s).min(arc.len().saturating_sub(1))
 }
 
 /// The full decision for one watched robot.
@@ -332,7 +389,7 @@ pub fn decide(env: &Env, w: &Watched<'_>, movers: &[Mover], params: &ReplanParam
     let too_close = conflict.distance_now_m < params.safety_distance_m;
     // Where the conflict zone ends along the path: where the robot would be at contact, plus
     // both discs (the robot's with the margin). Repairs rejoin past it; waits are checked to it.
-    let (s_contact, _, _) = project_onto_path(w.path, contact.a.0, contact.a.1, w.progress_index);
+    let (s_contact, _, _) = project_onto_measured(w.path, w.arc, contact.a.0, contact.a.1, w.progress_index);
     let extent = params.kept_radius(w.robot.radius_m) + movers.iter().find(|m| m.id == conflict.mover_id).map_or(0.0, |m| m.trajectory.radius);
     let zone_end = s_contact + 2.0 * extent;
     if !too_close {
@@ -380,19 +437,16 @@ fn try_repair(
     speed: f64,
 ) -> Option<Decision> {
     let path = w.path;
-    let (s0, _, _) = project_onto_path(path, w.pose.x, w.pose.y, w.progress_index);
+    let (s0, _, _) = project_onto_measured(path, w.arc, w.pose.x, w.pose.y, w.progress_index);
     let lead = (speed * (params.reaction_s + w.lag_s.max(0.0))).max(params.min_lead_m);
-    let from_index = index_at_or_after(path, s0 + lead);
+    let from_index = index_at_or_after(w.arc, s0 + lead);
     let mut rejoin_margin = params.rejoin_margin_m;
     for _ in 0..3 {
-        let rejoin_index = index_at_or_after(path, zone_end + rejoin_margin).max(from_index + 1);
+        let rejoin_index = index_at_or_after(w.arc, zone_end + rejoin_margin).max(from_index + 1);
         if rejoin_index >= path.len() || from_index >= rejoin_index {
             return None;
         }
-        let mut s_from = 0.0;
-        for i in 0..from_index {
-            s_from += ((path[i + 1].x - path[i].x).powi(2) + (path[i + 1].y - path[i].y).powi(2)).sqrt();
-        }
+        let s_from = w.arc[from_index];
         let problem = RepairProblem {
             from: path[from_index],
             to: path[rejoin_index],
@@ -408,7 +462,8 @@ fn try_repair(
             new_path.extend_from_slice(&sub);
             new_path.extend_from_slice(&path[rejoin_index + 1..]);
             // The whole new path must be clear from now on, not only the sub-path.
-            let check = Watched { path: &new_path, progress_index: w.progress_index.min(from_index), ..*w };
+            let new_arc = cumulative_arc(&new_path);
+            let check = Watched { path: &new_path, arc: &new_arc, progress_index: w.progress_index.min(from_index), ..*w };
             if earliest_conflict(&check, movers, params).is_none() {
                 return Some(Decision::Follow {
                     conflict: conflict.clone(),
@@ -441,6 +496,8 @@ mod tests {
     fn watched(path: &[Pose], stamp: f64) -> Watched<'_> {
         Watched {
             path,
+            // Leaked: a test's few paths live as long as the test process anyway.
+            arc: Box::leak(cumulative_arc(path).into_boxed_slice()),
             robot: RobotModel { radius_m: 0.3, min_turning_radius_m: 1.0 },
             sensor: Sensor { range_m: 10.0, fov_deg: 360.0 },
             cruise_speed_mps: 1.0,

@@ -11,7 +11,7 @@
 //! robot drives the window). The caller ([`super::decide`]) re-checks the whole new path in
 //! time, so the conservative stamping can only make it wait more often, never collide.
 use super::{Repair, RepairProblem};
-use crate::collision::Env;
+use crate::collision::{segment_square_distance, Env};
 use crate::geom::Pose;
 use crate::grid::OccupancyGrid;
 use crate::search::hybrid_astar::{HybridAstar, HybridAstarParams};
@@ -39,10 +39,10 @@ impl Default for WindowRepair {
         let params = HybridAstarParams {
             analytic_interval: 2,
             heuristic_weight: 2.0,
-            max_expansions: 20_000,
+            max_expansions: 4_000,
             ..HybridAstarParams::default()
         };
-        WindowRepair { margin_m: 3.0, time_limit_s: 0.05, detour_factor: 2.0, planner: HybridAstar::new(params) }
+        WindowRepair { margin_m: 3.0, time_limit_s: 0.003, detour_factor: 2.0, planner: HybridAstar::new(params) }
     }
 }
 
@@ -80,39 +80,44 @@ impl WindowRepair {
             if bx1 + inflate < origin.0 || by1 + inflate < origin.1 || bx0 - inflate > wx1 || by0 - inflate > wy1 {
                 continue;
             }
-            // Sample the mover's track over [t_from, t1] finely enough that consecutive
-            // stamped discs overlap (at most half a cell apart).
-            let (p0, p1) = (tr.position(problem.t_from), tr.position(t1));
-            let travel = (p1.0 - p0.0).hypot(p1.1 - p0.1);
-            let n = ((travel / (0.5 * res)).ceil() as usize).clamp(1, 4000);
-            for k in 0..=n {
-                let t = problem.t_from + (t1 - problem.t_from) * k as f64 / n as f64;
-                let (x, y) = tr.position(t);
-                stamp_disc(&mut win, x, y, inflate);
+            // The capsule each straight piece of its track over [t_from, t1] sweeps.
+            let pts = tr.polyline(problem.t_from, t1);
+            for seg in pts.windows(2) {
+                stamp_capsule(&mut win, seg[0], seg[1], inflate);
             }
         }
         Some(win)
     }
 }
 
-/// Marks every cell whose square comes within `r` of `(x, y)` as occupied.
-fn stamp_disc(g: &mut OccupancyGrid, x: f64, y: f64, r: f64) {
+/// Marks every cell whose square comes within `r` of the segment `a`-`b` as occupied. Only
+/// the cells whose centre lies within half a cell diagonal of the boundary need the exact
+/// square-to-segment distance; the rest are decided by the centre's distance.
+fn stamp_capsule(g: &mut OccupancyGrid, a: (f64, f64), b: (f64, f64), r: f64) {
     let res = g.resolution();
     let (ox, oy) = g.origin();
-    let lo_x = ((x - r - ox) / res).floor().max(0.0) as usize;
-    let lo_y = ((y - r - oy) / res).floor().max(0.0) as usize;
-    let hi_x = (((x + r - ox) / res).floor() as i64).min(g.width() as i64 - 1);
-    let hi_y = (((y + r - oy) / res).floor() as i64).min(g.height() as i64 - 1);
-    if hi_x < 0 || hi_y < 0 {
+    let lo_x = ((a.0.min(b.0) - r - ox) / res).floor().max(0.0) as usize;
+    let lo_y = ((a.1.min(b.1) - r - oy) / res).floor().max(0.0) as usize;
+    let hi_x = (((a.0.max(b.0) + r - ox) / res).floor() as i64).min(g.width() as i64 - 1);
+    let hi_y = (((a.1.max(b.1) + r - oy) / res).floor() as i64).min(g.height() as i64 - 1);
+    if hi_x < lo_x as i64 || hi_y < lo_y as i64 {
         return;
     }
+    let half_diag = res * std::f64::consts::FRAC_1_SQRT_2;
+    let (inner, outer) = ((r - half_diag).max(0.0), r + half_diag);
+    let (inner2, outer2) = (inner * inner, outer * outer);
+    let (ux, uy) = (b.0 - a.0, b.1 - a.1);
+    let l2 = ux * ux + uy * uy;
     for cy in lo_y..=hi_y as usize {
+        let y0 = oy + cy as f64 * res;
         for cx in lo_x..=hi_x as usize {
             let x0 = ox + cx as f64 * res;
-            let y0 = oy + cy as f64 * res;
-            let dx = (x0 - x).max(x - (x0 + res)).max(0.0);
-            let dy = (y0 - y).max(y - (y0 + res)).max(0.0);
-            if dx.hypot(dy) < r {
+            let (px, py) = (x0 + 0.5 * res, y0 + 0.5 * res);
+            let t = if l2 > 0.0 { (((px - a.0) * ux + (py - a.1) * uy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+            let (dx, dy) = (px - (a.0 + t * ux), py - (a.1 + t * uy));
+            let d2 = dx * dx + dy * dy;
+            let hit = d2 < inner2 || (d2 < outer2 && segment_square_distance(a.0, a.1, b.0, b.1, x0, y0, res) < r);
+            if hit {
                 g.set(cx, cy, 100);
             }
         }
@@ -126,5 +131,33 @@ impl Repair for WindowRepair {
         let p = Problem { start: problem.from, goal: problem.to, robot: problem.robot };
         let sol = self.planner.plan(&p, &win_env, &Budget::with_time_limit(self.time_limit_s)).ok()?;
         Some(sol.path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stamped_capsule_is_exactly_the_cells_within_reach() {
+        let mut rng_state = 12345u64;
+        let mut next = || {
+            rng_state = rng_state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (rng_state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..50 {
+            let mut g = OccupancyGrid::free(60, 50, 0.1, (-1.0, 2.0)).unwrap();
+            let a = (-1.5 + next() * 7.0, 1.5 + next() * 6.0);
+            let b = if next() < 0.2 { a } else { (-1.5 + next() * 7.0, 1.5 + next() * 6.0) };
+            let r = 0.05 + next() * 0.6;
+            stamp_capsule(&mut g, a, b, r);
+            for cy in 0..g.height() {
+                for cx in 0..g.width() {
+                    let (x0, y0) = (-1.0 + cx as f64 * 0.1, 2.0 + cy as f64 * 0.1);
+                    let want = segment_square_distance(a.0, a.1, b.0, b.1, x0, y0, 0.1) < r;
+                    assert_eq!(g.is_blocked(cx, cy, false), want, "cell ({cx}, {cy}) for {a:?}-{b:?} r {r}");
+                }
+            }
+        }
     }
 }

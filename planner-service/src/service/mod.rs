@@ -121,6 +121,10 @@ pub struct ServeArgs {
     /// Local replanning: closer than this (surface to surface, metres) a robot waits instead of swerving.
     #[arg(long, env = "NOMOPP_SAFETY_DISTANCE_M", default_value_t = crate::replan::ReplanParams::default().safety_distance_m)]
     pub safety_distance_m: f64,
+    /// Local replanning: predict every obstacle on its straight line (the contract's formula)
+    /// instead of recognising ones that patrol back and forth.
+    #[arg(long, env = "NOMOPP_LINEAR_PREDICTION")]
+    pub linear_prediction: bool,
     /// Serve only these map ids (comma-separated; sharding, see the module docs) [default: every map].
     #[arg(long, env = "NOMOPP_MAPS", value_delimiter = ',')]
     pub maps: Vec<String>,
@@ -173,6 +177,7 @@ impl ServeArgs {
             replan: crate::replan::ReplanParams {
                 horizon_s: positive("--horizon-s", self.horizon_s)?,
                 safety_distance_m: non_negative("--safety-distance-m", self.safety_distance_m)?,
+                predict_patrols: !self.linear_prediction,
                 ..crate::replan::ReplanParams::default()
             },
             tracker_queue: Settings::default().tracker_queue,

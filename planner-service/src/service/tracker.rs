@@ -24,9 +24,10 @@
 //! message order.
 use super::world::{TrackedPlan, World};
 use crate::geom::Pose;
-use crate::predict::{project_onto_path, Trajectory};
+use crate::patrol::{PatrolTrack, Sample};
+use crate::predict::{cumulative_arc, project_onto_measured, Trajectory};
 use crate::replan::window::WindowRepair;
-use crate::replan::{decide, earliest_conflict, Decision, Mover, ReplanParams, Watched};
+use crate::replan::{decide, earliest_conflict, BroadPhase, Decision, Mover, ReplanParams, Watched};
 use crate::search::hybrid_astar::HybridAstar;
 use crate::search::{Budget, Planner, Problem, RobotModel};
 use crate::sensing::Sensor;
@@ -40,6 +41,10 @@ const STOP_RECHECK_S: f64 = 0.5;
 
 /// Most world seconds a Replan is assumed to lag behind the state it answers.
 const MAX_LAG_S: f64 = 2.0;
+
+/// World seconds a robot's predicted sweep is trusted past its horizon: its next state
+/// (10 Hz) brings a full examination long before the sweep runs out.
+const SWEEP_SLACK_S: f64 = 1.0;
 
 /// Shortest wall interval over which the world clock's rate is measured.
 const CLOCK_WINDOW: std::time::Duration = std::time::Duration::from_millis(100);
@@ -110,6 +115,8 @@ struct Watch {
     map_id: String,
     map_version: u64,
     path: Arc<Vec<Pose>>,
+    /// [`cumulative_arc`] of `path`, kept with it.
+    arc: Arc<Vec<f64>>,
     revision: u32,
     robot: RobotModel,
     sensor: Sensor,
@@ -121,6 +128,18 @@ struct Watch {
     clear: bool,
     /// Whether any examination has run since the plan was tracked.
     examined: bool,
+    /// What the last clear examination predicted of the robot, over the horizon and
+    /// [`SWEEP_SLACK_S`] more: an obstacle's update it rules out needs no examination.
+    sweep: Option<BroadPhase>,
+}
+
+impl Watch {
+    /// Replaces the path (and its arc lengths with it).
+    fn set_path(&mut self, path: Vec<Pose>) {
+        self.arc = Arc::new(cumulative_arc(&path));
+        self.path = Arc::new(path);
+        self.sweep = None;
+    }
 }
 
 /// What changed, when a single mover did.
@@ -145,6 +164,9 @@ pub struct Tracker {
     repair: WindowRepair,
     watches: HashMap<String, Watch>,
     clocks: HashMap<String, StateClock>,
+    /// Per map, per obstacle: its track, to recognise patrolling movers ([`crate::patrol`]).
+    /// Holds only obstacles the world holds (an entry goes when its obstacle does).
+    patrols: HashMap<String, HashMap<String, PatrolTrack>>,
     /// Running mean of a full decision's wall time, seconds.
     decide_wall_s: f64,
 }
@@ -152,7 +174,14 @@ pub struct Tracker {
 impl Tracker {
     /// A tracker with these decision parameters.
     pub fn new(params: ReplanParams) -> Self {
-        Tracker { params, repair: WindowRepair::default(), watches: HashMap::new(), clocks: HashMap::new(), decide_wall_s: 0.005 }
+        Tracker {
+            params,
+            repair: WindowRepair::default(),
+            watches: HashMap::new(),
+            clocks: HashMap::new(),
+            patrols: HashMap::new(),
+            decide_wall_s: 0.005,
+        }
     }
 
     /// World seconds from robot `id`'s last state to when a Replan decided now reaches it.
@@ -184,6 +213,7 @@ impl Tracker {
             map_id: plan.map_id.clone(),
             map_version: plan.map_version,
             path: plan.path.clone(),
+            arc: Arc::new(cumulative_arc(&plan.path)),
             revision: 0,
             robot,
             sensor,
@@ -192,6 +222,7 @@ impl Tracker {
             hold: Hold::None,
             clear: false,
             examined: false,
+            sweep: None,
         }
     }
 
@@ -219,6 +250,16 @@ impl Tracker {
                 }
             }
         }
+        match trigger {
+            Trigger::Obstacle(map_id, oid) => self.observe_obstacle(world, map_id, oid),
+            Trigger::Map(map_id) => {
+                if let Some(tracks) = self.patrols.get_mut(map_id) {
+                    tracks.retain(|oid, _| world.obstacle(map_id, oid).is_some());
+                }
+                self.patrols.retain(|_, tracks| !tracks.is_empty());
+            }
+            _ => {}
+        }
         // Which robots to examine, and whether only one mover changed for them.
         let robots: Vec<(String, Option<Focus<'_>>)> = match trigger {
             Trigger::RobotState(id) | Trigger::Plan(id) => {
@@ -235,7 +276,20 @@ impl Tracker {
                 v
             }
             Trigger::Obstacle(map_id, oid) => {
-                self.robots_on(world, map_id).into_iter().map(|r| (r, Some(Focus::Obstacle(oid.as_str())))).collect()
+                // Before any lookup: robots this update cannot concern. A holding robot is
+                // re-decided on its own states only; a clear one whose predicted sweep the
+                // obstacle's motion stays apart from has nothing to check.
+                let moved = world.obstacle(map_id, oid).map(|o| self.obstacle_trajectory(map_id, oid, &o, o.stamp + 3.0 * self.params.horizon_s + SWEEP_SLACK_S));
+                let unconcerned = |w: &Watch| {
+                    w.examined
+                        && (!(w.clear && matches!(w.hold, Hold::None))
+                            || moved.as_ref().zip(w.sweep.as_ref()).is_some_and(|(m, sw)| !sw.may_meet(m)))
+                };
+                self.robots_on(world, map_id)
+                    .into_iter()
+                    .filter(|r| !self.watches.get(r).is_some_and(unconcerned))
+                    .map(|r| (r, Some(Focus::Obstacle(oid.as_str()))))
+                    .collect()
             }
             Trigger::Map(map_id) => self.robots_on(world, map_id).into_iter().map(|r| (r, None)).collect(),
         };
@@ -252,8 +306,39 @@ impl Tracker {
         out
     }
 
-    /// The movers robot `id` must keep clear of: obstacles on its map, and the tracked robots
-    /// it yields to, predicted along their plans.
+    /// Adds an obstacle's update to its track (or drops the track with the obstacle).
+    fn observe_obstacle(&mut self, world: &World, map_id: &str, oid: &str) {
+        let Some(o) = world.obstacle(map_id, oid) else {
+            if let Some(tracks) = self.patrols.get_mut(map_id) {
+                tracks.remove(oid);
+                if tracks.is_empty() {
+                    self.patrols.remove(map_id);
+                }
+            }
+            return;
+        };
+        let sample = Sample { stamp: o.stamp, x: o.x, y: o.y, vx: o.vx, vy: o.vy };
+        let tracks = self.patrols.entry(map_id.to_string()).or_default();
+        match tracks.get_mut(oid) {
+            Some(t) => t.observe(sample),
+            None => {
+                tracks.insert(oid.to_string(), PatrolTrack::new(sample));
+            }
+        }
+    }
+
+    /// An obstacle predicted until `until`: bouncing on its beat if its track shows it
+    /// patrols one and the track is up to date, else the contract's straight line.
+    fn obstacle_trajectory(&self, map_id: &str, oid: &str, o: &nomopp_proto::msg::Obstacle, until: f64) -> Trajectory {
+        match self.patrols.get(map_id).and_then(|t| t.get(oid)) {
+            Some(t) if self.params.predict_patrols && t.last_stamp() == o.stamp => t.trajectory(o.radius, until),
+            _ => Trajectory::linear(o.x, o.y, o.vx, o.vy, o.stamp, o.radius),
+        }
+    }
+
+    /// The movers robot `id` must keep clear of: obstacles on its map (patrolling ones
+    /// predicted on their beat), and the tracked robots it yields to, predicted along their
+    /// plans.
     fn movers_for(&self, world: &World, id: &str, map_id: &str, until: f64, focus: Option<Focus<'_>>) -> Vec<Mover> {
         let obstacles = match focus {
             Some(Focus::Obstacle(f)) => world.obstacle(map_id, f).map(|o| vec![(f.to_string(), o)]).unwrap_or_default(),
@@ -263,8 +348,8 @@ impl Tracker {
         let mut movers: Vec<Mover> = obstacles
             .into_iter()
             .map(|(oid, o)| Mover {
+                trajectory: self.obstacle_trajectory(map_id, &oid, &o, until),
                 id: oid,
-                trajectory: Trajectory::linear(o.x, o.y, o.vx, o.vy, o.stamp, o.radius),
                 needs_sensing: true,
             })
             .collect();
@@ -285,17 +370,23 @@ impl Tracker {
             }
             let Some(st) = world.robot_state(other) else { continue };
             // The other robot's current revision if we watch it, else the plan it was given.
-            let fallback = Self::watch_for(&plan);
-            let w = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id).unwrap_or(&fallback);
+            let fallback;
+            let w = match self.watches.get(other).filter(|w| w.plan_id == plan.plan_id) {
+                Some(w) => w,
+                None => {
+                    fallback = Self::watch_for(&plan);
+                    &fallback
+                }
+            };
             let speed = match w.hold {
                 Hold::None if st.speed > 0.05 => st.speed,
                 Hold::None => w.cruise_speed_mps,
                 _ => 0.0,
             };
-            let (s0, _, _) = project_onto_path(&w.path, st.pose.x, st.pose.y, w.progress_index);
+            let (s0, _, _) = project_onto_measured(&w.path, &w.arc, st.pose.x, st.pose.y, w.progress_index);
             movers.push(Mover {
                 id: other.clone(),
-                trajectory: Trajectory::along_path_until(&w.path, s0, st.stamp, speed, w.robot.radius_m, until),
+                trajectory: Trajectory::along_measured_until(&w.path, &w.arc, s0, st.stamp, speed, w.robot.radius_m, until),
                 needs_sensing: false,
             });
         }
@@ -311,7 +402,7 @@ impl Tracker {
         let map = world.map(&watch.map_id)?;
         let plan_allow_unknown = world.tracked_plan(id).is_some_and(|p| p.allow_unknown);
         let env = map.env_for(plan_allow_unknown);
-        let (_, progress, _) = project_onto_path(&watch.path, state.pose.x, state.pose.y, watch.progress_index);
+        let (_, progress, _) = project_onto_measured(&watch.path, &watch.arc, state.pose.x, state.pose.y, watch.progress_index);
         if let Some(w) = self.watches.get_mut(id) {
             w.progress_index = progress;
         }
@@ -329,6 +420,7 @@ impl Tracker {
         let until = state.stamp + 2.0 * self.params.horizon_s;
         let watched = Watched {
             path: &watch.path,
+            arc: &watch.arc,
             robot: watch.robot,
             sensor: watch.sensor,
             cruise_speed_mps: watch.cruise_speed_mps,
@@ -442,6 +534,7 @@ impl Tracker {
             // A followed detour was checked clear of every mover.
             w.clear = matches!(decision, Decision::Clear | Decision::Follow { .. });
             w.examined = true;
+            w.sweep = matches!(decision, Decision::Clear).then(|| BroadPhase::for_robot(&watched, &self.params, SWEEP_SLACK_S));
             match &decision {
                 Decision::Clear if matches!(w.hold, Hold::Stopped(_)) => w.hold = Hold::None,
                 Decision::Clear => {
@@ -455,7 +548,7 @@ impl Tracker {
                 Decision::Stop { .. } => w.hold = Hold::Stopped(state.stamp),
                 Decision::Proceed { .. } => w.hold = Hold::None,
                 Decision::Follow { path, .. } => {
-                    w.path = Arc::new(path.clone());
+                    w.set_path(path.clone());
                     w.hold = Hold::None;
                 }
             }
@@ -475,7 +568,7 @@ impl Tracker {
                 path.extend_from_slice(&sol.path);
                 let rejoin = watch.path.len() - 1;
                 if let Some(w) = self.watches.get_mut(id) {
-                    w.path = Arc::new(path.clone());
+                    w.set_path(path.clone());
                     w.hold = Hold::None;
                 }
                 self.emit(id, ReplanAction::Follow, reason("map_changed", None), from_index, rejoin, sol.path, path, None)
@@ -693,6 +786,53 @@ mod tests {
         let far = Obstacle { x: 10.0, y: 10.0, radius: 0.3, vx: 1.0, vy: 0.0, stamp: 0.0 };
         world.put_obstacle("floor", "o1", far).unwrap();
         assert!(t.handle(&world, &Trigger::Obstacle("floor".into(), "o1".into())).is_empty());
+    }
+
+    /// A guard patrolling y in [4.8, 7.2] on x = 12 at 0.4 m/s, across the path; at t = 0 it
+    /// is at y = 7.1 heading away from the path, about to turn back.
+    fn guard(t: f64) -> Obstacle {
+        let u = (t + 5.75).rem_euclid(12.0);
+        let (y, vy) = if u < 6.0 { (4.8 + 0.4 * u, 0.4) } else { (7.2 - 0.4 * (u - 6.0), -0.4) };
+        Obstacle { x: 12.0, y, radius: 0.3, vx: 0.0, vy, stamp: t }
+    }
+
+    /// The robot's replies after watching the guard for 20 s and then reporting at x = 2.
+    fn decide_against_the_guard(params: ReplanParams) -> Vec<Replan> {
+        let path = straight();
+        let world = world_with_robot(&path);
+        let mut t = Tracker::new(params);
+        for k in -200..=0 {
+            world.put_obstacle("floor", "guard", guard(k as f64 * 0.1)).unwrap();
+            assert!(t.handle(&world, &Trigger::Obstacle("floor".into(), "guard".into())).is_empty());
+        }
+        world.put_robot_state("r1", state(2.0, 0.0)).unwrap();
+        t.handle(&world, &Trigger::RobotState("r1".into()))
+    }
+
+    #[test]
+    fn a_patrolling_guard_is_expected_back() {
+        // On its straight line the guard is leaving the path: nothing to do.
+        let linear = decide_against_the_guard(ReplanParams { predict_patrols: false, ..ReplanParams::default() });
+        assert!(linear.is_empty(), "{linear:?}");
+        // It turns back and crosses the path again about when the robot gets there (x = 12
+        // at t = 10, the guard at y = 6 at t = 9.25).
+        let out = decide_against_the_guard(ReplanParams::default());
+        assert_eq!(out.len(), 1, "{out:?}");
+        let r = &out[0];
+        assert_eq!(r.reason.obstacle_id.as_deref(), Some("guard"));
+        // Judged against the guard's true motion, stepped every 10 ms: the robot driving the
+        // pushed path at 1 m/s (after standing for the wait, if it is one) keeps clear.
+        let wait = if r.action == ReplanAction::Wait { r.wait_s.unwrap_or(0.0) } else { 0.0 };
+        assert!(r.action != ReplanAction::Stop);
+        let total = crate::geom::path_length(&r.path);
+        let mut closest = f64::INFINITY;
+        for k in 0..2000 {
+            let t = k as f64 * 0.01;
+            let (x, y, _) = crate::predict::point_at_arc_length(&r.path, (t - wait).clamp(0.0, total));
+            let g = guard(t);
+            closest = closest.min((x - g.x).hypot(y - g.y) - 0.3 - g.radius);
+        }
+        assert!(closest > 0.0, "the robot meets the guard: {closest:.3} m ({:?})", r.action);
     }
 
     #[test]
