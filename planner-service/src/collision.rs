@@ -24,7 +24,9 @@ pub struct Env {
 fn point_square_distance(px: f64, py: f64, x0: f64, y0: f64, s: f64) -> f64 {
     let dx = (x0 - px).max(px - (x0 + s)).max(0.0);
     let dy = (y0 - py).max(py - (y0 + s)).max(0.0);
-    dx.hypot(dy)
+    // Not `hypot`: libm's guards against overflow cost a fifth of a search here, and these
+    // are distances of a few metres.
+    (dx * dx + dy * dy).sqrt()
 }
 
 /// Distance from point `p` to segment `ab`.
@@ -33,7 +35,8 @@ fn point_segment_distance(px: f64, py: f64, ax: f64, ay: f64, bx: f64, by: f64) 
     let (ux, uy) = (bx - ax, by - ay);
     let l2 = ux * ux + uy * uy;
     let t = if l2 > 0.0 { (((px - ax) * ux + (py - ay) * uy) / l2).clamp(0.0, 1.0) } else { 0.0 };
-    (px - (ax + t * ux)).hypot(py - (ay + t * uy))
+    let (dx, dy) = (px - (ax + t * ux), py - (ay + t * uy));
+    (dx * dx + dy * dy).sqrt()
 }
 
 /// Whether segment `ab` meets the square `[x0, x1] x [y0, y1]` (Liang-Barsky clipping).
@@ -78,6 +81,14 @@ impl Env {
     pub fn new(grid: Arc<OccupancyGrid>, allow_unknown: bool) -> Self {
         let field = Arc::new(DistanceField::new(&grid, allow_unknown));
         Env { grid, field, allow_unknown }
+    }
+
+    /// An environment on a field built by the caller
+    /// ([`DistanceField::from_values`]: 0 exactly on `grid`'s blocked cells, nowhere above
+    /// the exact distance). `None` when the two differ in size or resolution.
+    pub fn with_field(grid: Arc<OccupancyGrid>, field: DistanceField, allow_unknown: bool) -> Option<Self> {
+        let same = field.width() == grid.width() && field.height() == grid.height() && field.resolution() == grid.resolution();
+        same.then(|| Env { grid, field: Arc::new(field), allow_unknown })
     }
 
     /// The grid.
@@ -171,7 +182,7 @@ impl Env {
     }
 
     fn segment_free_inside(&self, ax: f64, ay: f64, bx: f64, by: f64, r: f64) -> bool {
-        let len = (bx - ax).hypot(by - ay);
+        let len = ((bx - ax) * (bx - ax) + (by - ay) * (by - ay)).sqrt();
         let (mx, my) = (0.5 * (ax + bx), 0.5 * (ay + by));
         // Every point of the segment is within len/2 of its midpoint.
         if self.clearance_lower_bound(mx, my) - 0.5 * len >= r {

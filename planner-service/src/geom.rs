@@ -5,7 +5,8 @@ pub use nomopp_proto::validate::wrap_angle;
 
 /// Euclidean distance between the positions of two poses, metres.
 pub fn distance(a: &Pose, b: &Pose) -> f64 {
-    (a.x - b.x).hypot(a.y - b.y)
+    let (dx, dy) = (a.x - b.x, a.y - b.y);
+    (dx * dx + dy * dy).sqrt()
 }
 
 /// Smallest signed difference `b - a` between two headings, in (-pi, pi].

@@ -97,6 +97,16 @@ impl DistanceField {
         DistanceField { width: w, height: h, resolution: grid.resolution(), dist_m }
     }
 
+    /// A field from values the caller vouches for, row by row (`dist_m[cy * width + cx]`):
+    /// exactly 0 on the blocked cells and only there, and nowhere above the exact distance.
+    /// The collision checks stay correct on such a field (they may then scan exactly where an
+    /// exact field would have let them decide at once, or call a disc blocked that only just
+    /// fits). `None` when the length does not match or a value is negative or not finite.
+    pub fn from_values(width: usize, height: usize, resolution: f64, dist_m: Vec<f32>) -> Option<Self> {
+        let ok = dist_m.len() == width * height && dist_m.iter().all(|d| d.is_finite() && *d >= 0.0);
+        ok.then_some(DistanceField { width, height, resolution, dist_m })
+    }
+
     /// Distance from the centre of `(cx, cy)` to the nearest blocked cell centre, metres.
     #[inline]
     pub fn at_cell(&self, cx: usize, cy: usize) -> f64 {

@@ -456,7 +456,9 @@ fn try_repair(
             movers,
             clearance_margin_m: params.clearance_margin_m,
         };
-        if let Some(sub) = repair.repair(env, &problem) {
+        // No sub-path at all: a rejoin further on would only widen the same search.
+        let sub = repair.repair(env, &problem)?;
+        {
             let mut new_path = Vec::with_capacity(path.len() + sub.len());
             new_path.extend_from_slice(&path[..from_index]);
             new_path.extend_from_slice(&sub);

@@ -40,15 +40,90 @@ impl Default for WindowRepair {
             analytic_interval: 2,
             heuristic_weight: 2.0,
             max_expansions: 4_000,
+            obstacle_grid_factor: 3,
             ..HybridAstarParams::default()
         };
-        WindowRepair { margin_m: 3.0, time_limit_s: 0.003, detour_factor: 2.0, planner: HybridAstar::new(params) }
+        WindowRepair { margin_m: 2.0, time_limit_s: 0.003, detour_factor: 2.0, planner: HybridAstar::new(params) }
     }
 }
 
+/// Free cells get at least this distance (metres) in a window's field: 0 means blocked.
+const FREE_FLOOR_M: f32 = 1e-4;
+
 impl WindowRepair {
+    /// The window for `problem` as an environment: static cells copied from `env`, movers
+    /// stamped in, and a distance field put together without a transform. Each free cell
+    /// takes the least of: the map's own field there (exact for the static cells, and those
+    /// outside the window are farther than its edge), the distance to the window's edge
+    /// (outside counts as blocked), `reach` (below), and for each stamped capsule a lower
+    /// bound on the distance to its cells (a stamped cell's centre is within `r + res/sqrt 2`
+    /// of the capsule's axis). No value is above the exact one, which is all the checks need
+    /// ([`crate::grid::DistanceField::from_values`]); `reach` (the robot's radius plus 1 m)
+    /// caps the cells too far from a capsule to have been lowered by it, so the bound holds
+    /// there too, and every check of the robot's disc looks closer than that.
+    pub fn window_env(&self, env: &Env, problem: &RepairProblem<'_>) -> Option<Env> {
+        let (win, capsules) = self.window_with_capsules(env, problem)?;
+        let (w, h, res) = (win.width(), win.height(), win.resolution());
+        let (lo_x, lo_y) = env.grid().world_to_cell(win.origin().0 + 0.5 * res, win.origin().1 + 0.5 * res)?;
+        let reach = (problem.robot.radius_m + 1.0) as f32;
+        let global = env.field();
+        let mut dist = vec![0f32; w * h];
+        for cy in 0..h {
+            for cx in 0..w {
+                if win.is_blocked(cx, cy, false) {
+                    continue;
+                }
+                let edge = ((cx + 1).min(w - cx).min(cy + 1).min(h - cy) as f64 * res) as f32;
+                let d = (global.at_cell(lo_x + cx, lo_y + cy) as f32).min(edge).min(reach);
+                dist[cy * w + cx] = d.max(FREE_FLOOR_M);
+            }
+        }
+        let (ox, oy) = win.origin();
+        let half_diag = res * std::f64::consts::FRAC_1_SQRT_2;
+        for (a, b, r) in capsules {
+            let grow = r + reach as f64 + res;
+            let lx = ((a.0.min(b.0) - grow - ox) / res).floor().max(0.0) as usize;
+            let ly = ((a.1.min(b.1) - grow - oy) / res).floor().max(0.0) as usize;
+            let hx = (((a.0.max(b.0) + grow - ox) / res).floor() as i64).min(w as i64 - 1);
+            let hy = (((a.1.max(b.1) + grow - oy) / res).floor() as i64).min(h as i64 - 1);
+            if hx < lx as i64 || hy < ly as i64 {
+                continue;
+            }
+            let (ux, uy) = (b.0 - a.0, b.1 - a.1);
+            let l2 = ux * ux + uy * uy;
+            let off = r + half_diag;
+            let far2 = (off + reach as f64) * (off + reach as f64);
+            for cy in ly..=hy as usize {
+                let py = oy + (cy as f64 + 0.5) * res;
+                for cx in lx..=hx as usize {
+                    let k = cy * w + cx;
+                    if dist[k] == 0.0 {
+                        continue;
+                    }
+                    let px = ox + (cx as f64 + 0.5) * res;
+                    let t = if l2 > 0.0 { (((px - a.0) * ux + (py - a.1) * uy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+                    let (dx, dy) = (px - (a.0 + t * ux), py - (a.1 + t * uy));
+                    let d2 = dx * dx + dy * dy;
+                    if d2 >= far2 {
+                        continue;
+                    }
+                    let lb = ((d2.sqrt() - off).max(0.0) as f32).max(FREE_FLOOR_M);
+                    dist[k] = dist[k].min(lb);
+                }
+            }
+        }
+        let field = crate::grid::DistanceField::from_values(w, h, res, dist)?;
+        Env::with_field(Arc::new(win), field, false)
+    }
+
     /// The window grid for `problem`: static cells copied from `env`, movers stamped in.
     pub fn window(&self, env: &Env, problem: &RepairProblem<'_>) -> Option<OccupancyGrid> {
+        self.window_with_capsules(env, problem).map(|(g, _)| g)
+    }
+
+    /// [`WindowRepair::window`], and the capsules `(a, b, radius)` stamped into it.
+    #[allow(clippy::type_complexity)]
+    fn window_with_capsules(&self, env: &Env, problem: &RepairProblem<'_>) -> Option<(OccupancyGrid, Vec<((f64, f64), (f64, f64), f64)>)> {
         let g = env.grid();
         let res = g.resolution();
         let (ox, oy) = g.origin();
@@ -72,6 +147,7 @@ impl WindowRepair {
         let straight = (b.x - a.x).hypot(b.y - a.y);
         let t1 = problem.t_from + self.detour_factor * straight / problem.speed_mps.max(1e-3);
         let (wx1, wy1) = (origin.0 + w as f64 * res, origin.1 + h as f64 * res);
+        let mut capsules = Vec::new();
         for m in problem.movers {
             let tr = &m.trajectory;
             let inflate = tr.radius + problem.clearance_margin_m;
@@ -84,9 +160,10 @@ impl WindowRepair {
             let pts = tr.polyline(problem.t_from, t1);
             for seg in pts.windows(2) {
                 stamp_capsule(&mut win, seg[0], seg[1], inflate);
+                capsules.push((seg[0], seg[1], inflate));
             }
         }
-        Some(win)
+        Some((win, capsules))
     }
 }
 
@@ -126,8 +203,7 @@ fn stamp_capsule(g: &mut OccupancyGrid, a: (f64, f64), b: (f64, f64), r: f64) {
 
 impl Repair for WindowRepair {
     fn repair(&self, env: &Env, problem: &RepairProblem<'_>) -> Option<Vec<Pose>> {
-        let win = self.window(env, problem)?;
-        let win_env = Env::new(Arc::new(win), false);
+        let win_env = self.window_env(env, problem)?;
         let p = Problem { start: problem.from, goal: problem.to, robot: problem.robot };
         let sol = self.planner.plan(&p, &win_env, &Budget::with_time_limit(self.time_limit_s)).ok()?;
         Some(sol.path)
@@ -137,6 +213,58 @@ impl Repair for WindowRepair {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_window_field_never_exceeds_the_exact_one() {
+        use crate::predict::Trajectory;
+        use crate::replan::Mover;
+        use crate::search::RobotModel;
+        let world = crate::grid::generate::warehouse(3);
+        let env = Env::new(Arc::new(world.grid.clone()), false);
+        let (fx, fy) = world.grid.far_corner();
+        let mut checked = 0;
+        for k in 0..12 {
+            let (x, y) = (3.0 + (k as f64 * 7.3) % (fx - 14.0), 3.0 + (k as f64 * 5.1) % (fy - 8.0));
+            let movers = [
+                Mover { id: "box".into(), trajectory: Trajectory::stationary(x + 4.0, y + 1.0, 0.5), needs_sensing: true },
+                Mover { id: "walker".into(), trajectory: Trajectory::linear(x, y + 3.0, 0.6, -0.4, 0.0, 0.3), needs_sensing: true },
+            ];
+            let problem = RepairProblem {
+                from: Pose::new(x, y, 0.0),
+                to: Pose::new(x + 8.0, y + 2.0, 0.0),
+                t_from: 0.0,
+                speed_mps: 1.0,
+                robot: RobotModel { radius_m: 0.3, min_turning_radius_m: 1.0 },
+                movers: &movers,
+                clearance_margin_m: 0.1,
+            };
+            let repair = WindowRepair::default();
+            let fast = repair.window_env(&env, &problem).expect("a window");
+            let exact = Env::new(Arc::new(repair.window(&env, &problem).unwrap()), false);
+            let (g, f, e) = (fast.grid(), fast.field(), exact.field());
+            for cy in 0..g.height() {
+                for cx in 0..g.width() {
+                    let (a, b) = (f.at_cell(cx, cy), e.at_cell(cx, cy));
+                    assert_eq!(a == 0.0, g.is_blocked(cx, cy, false), "0 exactly on blocked cells");
+                    assert!(a <= b + 1e-5, "({cx}, {cy}): {a} above the exact {b}");
+                }
+            }
+            // So no disc or motion is called free that is not.
+            let (ox, oy) = g.origin();
+            for i in 0..400 {
+                let px = ox + 0.05 + (i as f64 * 0.37) % (g.width() as f64 * 0.1 - 0.1);
+                let py = oy + 0.05 + (i as f64 * 0.23) % (g.height() as f64 * 0.1 - 0.1);
+                if fast.disc_free(px, py, 0.3) {
+                    assert!(exact.disc_free(px, py, 0.3), "({px}, {py})");
+                    checked += 1;
+                }
+                if fast.segment_free(px, py, px + 0.2, py - 0.1, 0.3) {
+                    assert!(exact.segment_free(px, py, px + 0.2, py - 0.1, 0.3));
+                }
+            }
+        }
+        assert!(checked > 500, "too few free discs to mean anything: {checked}");
+    }
 
     #[test]
     fn a_stamped_capsule_is_exactly_the_cells_within_reach() {
