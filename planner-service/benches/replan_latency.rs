@@ -8,8 +8,9 @@
 //! Reported: trigger-to-Replan latency (an update's arrival in the service's world to the
 //! Replan's publication) p50 / p99, the decision's own compute time for those Replans (the
 //! rest is queueing behind other updates), the same latency for every examined update,
-//! Replans per second, and how it moves as the obstacles' update rate rises. Each row runs
-//! 10 s of wall time; a first 3 s at 10 Hz (all robots starting at once) is not reported.
+//! Replans per second, and how it moves as the obstacles' update rate rises. The 10 Hz row
+//! (the figure) runs 30 s of wall time, the others 10 s; a first 3 s at 10 Hz (all
+//! robots starting at once) is not reported.
 //!
 //! `cargo bench -p planner-service --bench replan_latency`
 use nomopp_proto::keys;
@@ -153,7 +154,7 @@ async fn main() {
     );
     // One world clock across the rates: stamps never go back (the service refuses stale ones).
     let mut t_base = 0.0;
-    for (rate_hz, run_s, report) in [(10.0, 3.0, false), (10.0, 10.0, true), (20.0, 10.0, true), (50.0, 10.0, true), (100.0, 10.0, true)] {
+    for (rate_hz, run_s, report) in [(10.0, 3.0, false), (10.0, 30.0, true), (20.0, 10.0, true), (50.0, 10.0, true), (100.0, 10.0, true)] {
         let _ = world.tracker_stats().take();
         let mut decide_s: Vec<f32> = Vec::new();
         let t_start = Instant::now();

@@ -297,7 +297,7 @@ impl Follower {
         if self.mode == Mode::Driving && to_goal <= p.goal_tolerance_m && remaining <= p.goal_tolerance_m + 0.5 {
             self.mode = Mode::Done;
         }
-        if self.mode != Mode::Driving {
+        if self.mode == Mode::Done {
             return (0.0, 0.0);
         }
         let k = match p.tracker {
@@ -329,6 +329,11 @@ impl Follower {
             }
         };
         let k = k.clamp(-p.max_curvature(), p.max_curvature());
+        if self.mode != Mode::Driving {
+            // Waiting or held: brake, but keep steering along the path while still rolling
+            // (braking straight on a curve runs the car off it, into the wall beside it).
+            return (0.0, k);
+        }
         // Slow down to stop at the end: v^2 = 2 a d, and a little creep to get there.
         let stop_dist = remaining.max(to_goal);
         let v = p.speed_mps.min((2.0 * p.accel_mps2 * stop_dist).sqrt()).max(0.15_f64.min(p.speed_mps));
@@ -580,6 +585,33 @@ mod tests {
         assert_eq!(moved, 0.0);
         let moved = drive(&mut f, &mut car, &p, 3.0, 2.0, 0.05);
         assert!(moved > 0.5, "{moved}");
+    }
+
+    #[test]
+    fn a_car_told_to_wait_on_a_curve_brakes_along_it() {
+        let p = CarParams::new(0.3, 1.0, 1.0);
+        let path = arc_path();
+        let mut car = Car::at(path[0]);
+        let mut f = Follower::new("p1", path.clone(), &car.pose);
+        // Up to speed and into the arc, then a wait.
+        drive(&mut f, &mut car, &p, 0.0, 2.5, 0.05);
+        assert!(car.speed > 0.9 && car.pose.x > 2.0, "{} {:?}", car.speed, car.pose);
+        let mut r = replan(ReplanAction::Wait, 1);
+        r.wait_s = Some(5.0);
+        assert_eq!(f.apply(&r, &car.pose, 2.5), Applied::Waiting);
+        let mut worst: f64 = 0.0;
+        let mut t = 2.5;
+        while t < 4.5 {
+            let (v, k) = f.command(&car, &p, t, 0.05);
+            car.step(&p, v, k, 0.05);
+            t += 0.05;
+            let d = path.windows(2).map(|w| project(&w[0], &w[1], car.pose.x, car.pose.y).0).fold(f64::INFINITY, f64::min);
+            worst = worst.max(d);
+        }
+        assert_eq!(car.speed, 0.0);
+        // Braking straight (0.33 m at 1.5 m/s² from 1 m/s) would leave a 1 m radius arc by
+        // about 5 cm.
+        assert!(worst < 0.01, "the braking car left the path by {worst:.3} m");
     }
 
     #[test]

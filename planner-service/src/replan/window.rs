@@ -21,10 +21,15 @@ use std::sync::Arc;
 /// Window repair parameters.
 #[derive(Debug, Clone)]
 pub struct WindowRepair {
-    /// Margin around the bounding box of the sub-path's ends, metres. Default 3.
+    /// Margin around the bounding box of the sub-path's ends, metres. Default 2.
     pub margin_m: f64,
-    /// Time budget of the local search, seconds. Default 0.05.
+    /// Time budget of the local search (both tries below together), seconds. Default 0.003.
     pub time_limit_s: f64,
+    /// Extra distance from walls the detour keeps where it can, metres: the search runs
+    /// first with the robot's radius grown by this, then, if that finds nothing, with the
+    /// bare radius. A car that tracks its path to a few centimetres should not be sent along
+    /// a wall at the contract's bare minimum when there is room. Default 0.05.
+    pub wall_margin_m: f64,
     /// How much longer than the straight distance the detour may take, for the time window
     /// over which movers are stamped. Default 2.
     pub detour_factor: f64,
@@ -43,7 +48,7 @@ impl Default for WindowRepair {
             obstacle_grid_factor: 3,
             ..HybridAstarParams::default()
         };
-        WindowRepair { margin_m: 2.0, time_limit_s: 0.003, detour_factor: 2.0, planner: HybridAstar::new(params) }
+        WindowRepair { margin_m: 2.0, time_limit_s: 0.003, wall_margin_m: 0.05, detour_factor: 2.0, planner: HybridAstar::new(params) }
     }
 }
 
@@ -203,9 +208,18 @@ fn stamp_capsule(g: &mut OccupancyGrid, a: (f64, f64), b: (f64, f64), r: f64) {
 
 impl Repair for WindowRepair {
     fn repair(&self, env: &Env, problem: &RepairProblem<'_>) -> Option<Vec<Pose>> {
+        let t0 = std::time::Instant::now();
         let win_env = self.window_env(env, problem)?;
-        let p = Problem { start: problem.from, goal: problem.to, robot: problem.robot };
-        let sol = self.planner.plan(&p, &win_env, &Budget::with_time_limit(self.time_limit_s)).ok()?;
+        let bare = Problem { start: problem.from, goal: problem.to, robot: problem.robot };
+        if self.wall_margin_m > 0.0 {
+            let mut wide = bare;
+            wide.robot.radius_m += self.wall_margin_m;
+            if let Ok(sol) = self.planner.plan(&wide, &win_env, &Budget::with_time_limit(self.time_limit_s)) {
+                return Some(sol.path);
+            }
+        }
+        let left = (self.time_limit_s - t0.elapsed().as_secs_f64()).max(0.2 * self.time_limit_s);
+        let sol = self.planner.plan(&bare, &win_env, &Budget::with_time_limit(left)).ok()?;
         Some(sol.path)
     }
 }
