@@ -171,25 +171,6 @@ impl Trajectory {
         pts
     }
 
-    /// Velocity on the piece that starts at `t` (right derivative).
-    fn velocity_after(&self, t: f64) -> (f64, f64) {
-        let k = &self.knots;
-        if t < k[0].0 {
-            return self.v_before;
-        }
-        let i = k.partition_point(|kn| kn.0 <= t);
-        if i >= k.len() {
-            return self.v_after;
-        }
-        let (a, b) = (k[i - 1], k[i]);
-        ((b.1 - a.1) / (b.0 - a.0), (b.2 - a.2) / (b.0 - a.0))
-    }
-
-    /// Times of the knots.
-    fn knot_times(&self) -> impl Iterator<Item = f64> + '_ {
-        self.knots.iter().map(|k| k.0)
-    }
-
     /// Time of the last knot (for a robot: when it reaches the end of its path).
     pub fn end_time(&self) -> f64 {
         self.knots[self.knots.len() - 1].0
@@ -223,36 +204,77 @@ pub fn first_contact(a: &Trajectory, b: &Trajectory, t_from: f64, t_to: f64) -> 
         return None;
     }
     let r = a.radius + b.radius;
-    let mut cuts: Vec<f64> = a
-        .knot_times()
-        .chain(b.knot_times())
-        .filter(|t| *t > t_from && *t < t_to)
-        .collect();
-    cuts.push(t_to);
-    cuts.sort_by(f64::total_cmp);
+    // The boxes the two centres stay in over the window: apart by more than both radii,
+    // no contact (most pairs a busy map asks about end here).
+    let (ba, bb) = (a.bounds(t_from, t_to), b.bounds(t_from, t_to));
+    if ba.0 - bb.2 > r || bb.0 - ba.2 > r || ba.1 - bb.3 > r || bb.1 - ba.3 > r {
+        return None;
+    }
+    // Walk both trajectories' pieces forward together: between consecutive knot times of
+    // either one, both move linearly.
+    let (mut wa, mut wb) = (Walker::new(a, t_from), Walker::new(b, t_from));
     let mut t0 = t_from;
-    for t1 in cuts {
-        if t1 <= t0 {
-            continue;
-        }
-        let (pa, pb) = (a.position(t0), b.position(t0));
-        let (va, vb) = (a.velocity_after(t0), b.velocity_after(t0));
+    loop {
+        let t1 = wa.next_knot(t0).min(wb.next_knot(t0)).min(t_to);
+        let (pa, va) = wa.at(t0);
+        let (pb, vb) = wb.at(t0);
         let d = (pa.0 - pb.0, pa.1 - pb.1);
         let w = (va.0 - vb.0, va.1 - vb.1);
         if let Some(tau) = first_root(d, w, r, t1 - t0) {
             let t = t0 + tau;
             return Some(Contact { t, a: a.position(t), b: b.position(t) });
         }
+        if t1 >= t_to {
+            return None;
+        }
         t0 = t1;
     }
-    // A zero-length window: check the instant itself.
-    if t_from == t_to {
-        let (pa, pb) = (a.position(t_from), b.position(t_from));
-        if norm(pa.0 - pb.0, pa.1 - pb.1) <= r {
-            return Some(Contact { t: t_from, a: pa, b: pb });
-        }
+}
+
+/// A cursor on a trajectory's pieces for times that only move forward: position and
+/// velocity at `t` as [`Trajectory::position`] and `velocity_after` give them, without a
+/// binary search per query.
+struct Walker<'a> {
+    tr: &'a Trajectory,
+    /// How many knots have times at or before the last query.
+    i: usize,
+}
+
+impl<'a> Walker<'a> {
+    fn new(tr: &'a Trajectory, t: f64) -> Self {
+        Walker { tr, i: tr.knots.partition_point(|k| k.0 <= t) }
     }
-    None
+
+    /// The first knot time after `t`, or infinity.
+    fn next_knot(&mut self, t: f64) -> f64 {
+        let k = &self.tr.knots;
+        while self.i < k.len() && k[self.i].0 <= t {
+            self.i += 1;
+        }
+        k.get(self.i).map_or(f64::INFINITY, |kn| kn.0)
+    }
+
+    /// Position and velocity (on the piece that starts at `t`) at `t`.
+    fn at(&mut self, t: f64) -> ((f64, f64), (f64, f64)) {
+        let k = &self.tr.knots;
+        while self.i < k.len() && k[self.i].0 <= t {
+            self.i += 1;
+        }
+        if self.i == 0 {
+            let (t0, x, y) = k[0];
+            let v = self.tr.v_before;
+            return ((x + v.0 * (t - t0), y + v.1 * (t - t0)), v);
+        }
+        if self.i == k.len() {
+            let (t1, x, y) = k[k.len() - 1];
+            let v = self.tr.v_after;
+            return ((x + v.0 * (t - t1), y + v.1 * (t - t1)), v);
+        }
+        let (p, q) = (k[self.i - 1], k[self.i]);
+        let dt = q.0 - p.0;
+        let v = ((q.1 - p.1) / dt, (q.2 - p.2) / dt);
+        ((p.1 + v.0 * (t - p.0), p.2 + v.1 * (t - p.0)), v)
+    }
 }
 
 /// The point at arc length `s` along `path` (clamped to its ends) and the index of the pose
