@@ -458,23 +458,21 @@ fn try_repair(
         };
         // No sub-path at all: a rejoin further on would only widen the same search.
         let sub = repair.repair(env, &problem)?;
-        {
-            let mut new_path = Vec::with_capacity(path.len() + sub.len());
-            new_path.extend_from_slice(&path[..from_index]);
-            new_path.extend_from_slice(&sub);
-            new_path.extend_from_slice(&path[rejoin_index + 1..]);
-            // The whole new path must be clear from now on, not only the sub-path.
-            let new_arc = cumulative_arc(&new_path);
-            let check = Watched { path: &new_path, arc: &new_arc, progress_index: w.progress_index.min(from_index), ..*w };
-            if earliest_conflict(&check, movers, params).is_none() {
-                return Some(Decision::Follow {
-                    conflict: conflict.clone(),
-                    from_index,
-                    rejoin_index,
-                    subpath: sub,
-                    path: new_path,
-                });
-            }
+        let mut new_path = Vec::with_capacity(path.len() + sub.len());
+        new_path.extend_from_slice(&path[..from_index]);
+        new_path.extend_from_slice(&sub);
+        new_path.extend_from_slice(&path[rejoin_index + 1..]);
+        // The whole new path must be clear from now on, not only the sub-path.
+        let new_arc = cumulative_arc(&new_path);
+        let check = Watched { path: &new_path, arc: &new_arc, progress_index: w.progress_index.min(from_index), ..*w };
+        if earliest_conflict(&check, movers, params).is_none() {
+            return Some(Decision::Follow {
+                conflict: conflict.clone(),
+                from_index,
+                rejoin_index,
+                subpath: sub,
+                path: new_path,
+            });
         }
         rejoin_margin *= 2.0;
     }
