@@ -16,6 +16,7 @@
 //! `2 * y_local / d^2`), which cuts corners by a few centimetres and so touches walls on
 //! plans that pass them closer than that. Speed slows to stop at the path's end.
 use nomopp_proto::msg::{Pose, Replan, ReplanAction};
+use planner_service::predict::cumulative_arc;
 
 /// Curvature reserve of the car over the planner's minimum turning radius.
 pub const STEERING_RESERVE: f64 = 1.05;
@@ -169,18 +170,6 @@ pub struct Follower {
     pub mode: Mode,
 }
 
-fn cumulative(path: &[Pose]) -> Vec<f64> {
-    let mut cum = Vec::with_capacity(path.len());
-    let mut s = 0.0;
-    for (i, p) in path.iter().enumerate() {
-        if i > 0 {
-            s += (p.x - path[i - 1].x).hypot(p.y - path[i - 1].y);
-        }
-        cum.push(s);
-    }
-    cum
-}
-
 /// Nearest point of segment `a`-`b` to `(x, y)`: (distance, parameter in [0, 1]).
 fn project(a: &Pose, b: &Pose, x: f64, y: f64) -> (f64, f64) {
     let (dx, dy) = (b.x - a.x, b.y - a.y);
@@ -195,7 +184,7 @@ impl Follower {
         if path.is_empty() {
             path.push(*pose);
         }
-        let mut f = Follower { plan_id: plan_id.into(), revision: 0, cum: cumulative(&path), path, progress_m: 0.0, mode: Mode::Driving };
+        let mut f = Follower { plan_id: plan_id.into(), revision: 0, cum: cumulative_arc(&path), path, progress_m: 0.0, mode: Mode::Driving };
         f.progress_m = f.nearest_s(pose, 0.0, f64::INFINITY);
         f
     }
@@ -359,7 +348,7 @@ impl Follower {
         if path.is_empty() {
             path.push(*pose);
         }
-        self.cum = cumulative(&path);
+        self.cum = cumulative_arc(&path);
         self.path = path;
         self.progress_m = self.nearest_s(pose, 0.0, f64::INFINITY);
     }

@@ -267,12 +267,8 @@ pub fn earliest_conflict(w: &Watched<'_>, movers: &[Mover], params: &ReplanParam
     let keep = params.kept_radius(w.robot.radius_m);
     let t_end = w.stamp + params.horizon_s;
     let me = Trajectory::along_measured_until(w.path, w.arc, s0, w.stamp, speed, keep, t_end);
-    let near = BroadPhase::new(&me, w.stamp, t_end);
     let mut best: Option<(Conflict, Contact, usize)> = None;
     for (i, m) in movers.iter().enumerate() {
-        if !near.may_meet(&m.trajectory) {
-            continue;
-        }
         let (mx, my) = m.trajectory.position(w.stamp);
         if m.needs_sensing && !w.sensor.sees(&w.pose, mx, my, m.trajectory.radius) {
             continue;

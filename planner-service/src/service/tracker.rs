@@ -710,16 +710,6 @@ pub fn spawn(
                         batch.push(t);
                     }
                 }
-                // Every obstacle's track first (patrol prediction reads them), then the robots'
-                // own states, plans and maps, then the obstacle updates (a stable sort): a
-                // robot's decision does not wait behind a burst of obstacle updates that came
-                // with it, and it sees them anyway, since the world already holds them.
-                for (t, _) in &batch {
-                    if let Trigger::Obstacle(map_id, oid) = t {
-                        tracker.observe_obstacle(&world, map_id, oid);
-                    }
-                }
-                batch.sort_by_key(|(t, _)| matches!(t, Trigger::Obstacle(..)));
                 for (t, arrived) in &batch {
                     let t_examine = Instant::now();
                     let replans = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| tracker.handle_at(&world, t, *arrived))) {
