@@ -391,8 +391,12 @@ async fn a_plan_in_flight_keeps_the_map_version_it_started_with() {
     let v1 = h.put_map("m", &v1_map).await;
     let (st, go) = ((2.0, 5.0, 0.0), (28.0, 5.0, 0.0));
 
-    // Occupy the only worker, then queue a plan on m (version 1).
-    let mut slow = request("sealed", "astar", (1.0, 1.0, 0.0), (97.5, 97.5, 0.0));
+    // Occupy the only worker, then queue a plan on m (version 1). The blocker is an RRT for
+    // the sealed corner: it never finds a path and tries a Dubins shot of up to 100 m at the
+    // goal from each of up to 50 000 nodes, so it runs into its time limit. (Grid A* was used
+    // before: jump point search crosses the open map so fast that, on a loaded machine, it
+    // could end before the probe below saw the queue full.)
+    let mut slow = request("sealed", "rrt", (1.0, 1.0, 0.0), (97.5, 97.5, 0.0));
     slow["time_limit_s"] = json!(3.0);
     let blocker = send_plan(&h.client, h.prefix(), "blocker", serde_json::to_vec(&slow).unwrap()).await;
     let queued = send_plan(&h.client, h.prefix(), "ra", serde_json::to_vec(&request("m", "astar", st, go)).unwrap()).await;
