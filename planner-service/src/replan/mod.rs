@@ -335,8 +335,12 @@ fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams, s_clear
     // Braking, standing and driving after any wait, the robot stays on the stretch of path
     // from `s0` to `s_far`, at times up to `t_last`: a mover whose box over those times stays
     // apart from that stretch's box takes no part in the search.
-    let s_far = s_clear.min(s_rest + speed * params.horizon_s).max(s_rest);
-    let t_last = (w.stamp + lag + steps as f64 * params.wait_step_s).max(t_rest) + params.horizon_s;
+    // The drive after a wait is checked all the way to `s_clear`, not for a horizon's time
+    // only: a contact near the horizon's end (a robot parked 9 m ahead) would otherwise drop
+    // out of the check after any wait and be "cleared" by one wait step after another.
+    let s_far = s_clear.max(s_rest);
+    let drive_s = (s_far - s_rest) / speed.max(1e-3);
+    let t_last = (w.stamp + lag + steps as f64 * params.wait_step_s).max(t_rest) + drive_s;
     let stretch = Trajectory::along_measured_until(w.path, w.arc, s0, 0.0, 1.0, keep, s_far - s0);
     let near = BroadPhase::around(stretch.bounds(0.0, s_far - s0), keep, w.stamp, t_last);
     let relevant: Vec<&Mover> = relevant.into_iter().filter(|m| near.may_meet(&m.trajectory)).collect();
@@ -359,7 +363,7 @@ fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams, s_clear
         if t_go >= t_hit {
             return Err(if t_hit.is_finite() { NoWait::HitStanding(t_hit) } else { NoWait::NeverClear });
         }
-        let t_check = t_go + params.horizon_s.min((s_clear - s_rest).max(0.0) / speed.max(1e-3));
+        let t_check = t_go + drive_s;
         let me = Trajectory::along_measured_until(w.path, w.arc, s_rest, t_go, speed, keep, t_check);
         let hits = |m: &Mover| first_contact(&me, &m.trajectory, t_go, t_check).is_some();
         if relevant.get(last_bad).is_some_and(|m| hits(m)) {
@@ -371,6 +375,16 @@ fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams, s_clear
         }
     }
     Err(if t_hit.is_finite() { NoWait::HitStanding(t_hit) } else { NoWait::NeverClear })
+}
+
+/// Whether a trajectory stays where it is from `t0` over `span_s` (checked at five times, so
+/// a patrol that comes back to its place is not taken for standing still).
+fn stands_still(t: &Trajectory, t0: f64, span_s: f64) -> bool {
+    let (x0, y0) = t.position(t0);
+    (1..=4).all(|k| {
+        let (x, y) = t.position(t0 + span_s * k as f64 / 4.0);
+        (x - x0).hypot(y - y0) < 1e-3
+    })
 }
 
 /// Index of the first pose at or after arc length `s` (the last pose if past the end).
@@ -398,12 +412,27 @@ pub fn decide(env: &Env, w: &Watched<'_>, movers: &[Mover], params: &ReplanParam
     // braking where it stands would, else stop.
     let lesser_evil = |conflict: Conflict, s_clear: f64| {
         let bare = ReplanParams { clearance_margin_m: 0.0, ..*params };
+        let go_on = earliest_conflict(w, movers, &bare);
+        // The mover stands still and driving on touches nothing: only the margin is given
+        // up. Waiting would change nothing and the same conflict would ask for the same wait
+        // when it ends (a robot passing a parked one was told to wait a step at a time, for
+        // as long as it stayed). A mover that moves is waited for: the conflict may pass.
+        let parked = movers.iter().find(|m| m.id == conflict.mover_id).is_some_and(|m| stands_still(&m.trajectory, w.stamp, params.horizon_s));
+        let Some((_, go_on, _)) = go_on else {
+            if parked {
+                return Decision::Proceed { conflict };
+            }
+            return match wait_or_why(w, movers, &bare, s_clear) {
+                Ok(wait_s) => Decision::Wait { conflict, wait_s },
+                Err(_) => Decision::Proceed { conflict },
+            };
+        };
         let t_stand = match wait_or_why(w, movers, &bare, s_clear) {
             Ok(wait_s) => return Decision::Wait { conflict, wait_s },
             Err(NoWait::HitStanding(t)) => t,
             Err(NoWait::NeverClear) => f64::INFINITY,
         };
-        let t_go_on = earliest_conflict(w, movers, &bare).map_or(f64::INFINITY, |c| c.1.t);
+        let t_go_on = go_on.t;
         if t_go_on > t_stand + params.wait_step_s {
             Decision::Proceed { conflict }
         } else {
@@ -702,6 +731,32 @@ mod tests {
         w.sensor.fov_deg = 360.0;
         assert!(earliest_conflict(&w, &movers, &ReplanParams::default()).is_some());
         let _ = env;
+    }
+
+    /// Finds no sub-path ever: for decisions where no detour exists.
+    struct NoDetour;
+    impl Repair for NoDetour {
+        fn repair(&self, _: &Env, _: &RepairProblem<'_>) -> Option<Vec<Pose>> {
+            None
+        }
+    }
+
+    #[test]
+    fn passing_a_parked_mover_inside_the_margin_is_driven_not_waited_for() {
+        let (env, path) = floor();
+        let w = watched(&path, 0.0);
+        let params = ReplanParams::default();
+        // Parked beside the path 8 m ahead: the discs pass 5 cm apart, inside the margin.
+        let gap = 0.5 * params.clearance_margin_m;
+        let movers = [obstacle("parked", 10.0, 6.0 + 0.3 + 0.2 + gap, 0.0, 0.0, 0.0, 0.2)];
+        assert!(earliest_conflict(&w, &movers, &params).is_some(), "the margin must be broken for this test to mean anything");
+        assert!(min_separation(&path, 1.0, 0.0, (10.0, 6.0 + 0.5 + gap, 0.0, 0.0, 0.0, 0.2), 0.3) > 0.0);
+        // No detour keeps the margin and waiting cannot change it: drive on (it used to be
+        // a one-step wait, asked again when it ended, for as long as the mover stayed).
+        match decide(&env, &w, &movers, &params, &NoDetour) {
+            Decision::Proceed { conflict } => assert_eq!(conflict.mover_id, "parked"),
+            other => panic!("expected proceed, got {other:?}"),
+        }
     }
 
     #[test]

@@ -39,6 +39,14 @@ use std::time::Instant;
 /// World seconds between re-decisions of a stopped robot (each one a sub-path search).
 const STOP_RECHECK_S: f64 = 0.5;
 
+/// Most world seconds a stop is kept without a full re-decision while what it was decided
+/// against stands where it stood (see [`StopCause`]).
+const STOP_REDECIDE_S: f64 = 2.0;
+
+/// How far (metres) the blocking mover or the stopped robot may have moved for a stop to be
+/// kept without a full re-decision.
+const STOP_STILL_M: f64 = 0.05;
+
 /// Most world seconds a Replan is assumed to lag behind the state it answers.
 const MAX_LAG_S: f64 = 2.0;
 
@@ -109,6 +117,19 @@ enum Hold {
     Stopped(f64),
 }
 
+/// What a stop was decided against. While the same mover is still the first predicted
+/// conflict and neither it nor the robot has moved, a full re-decision (a sub-path search
+/// that failed, then the wait search) would repeat the same inputs and fail the same way:
+/// the stop is kept on one contact prediction, and fully re-decided every
+/// [`STOP_REDECIDE_S`] only (other movers may have left the way a detour needs).
+#[derive(Debug, Clone)]
+struct StopCause {
+    mover_id: String,
+    mover_at: (f64, f64),
+    robot_at: (f64, f64),
+    decided_at: f64,
+}
+
 #[derive(Debug, Clone)]
 struct Watch {
     plan_id: String,
@@ -131,6 +152,8 @@ struct Watch {
     /// What the last clear examination predicted of the robot, over the horizon and
     /// [`SWEEP_SLACK_S`] more: an obstacle's update it rules out needs no examination.
     sweep: Option<BroadPhase>,
+    /// Set while stopped by a full decision: what it stopped for.
+    stopped_by: Option<StopCause>,
 }
 
 impl Watch {
@@ -139,6 +162,7 @@ impl Watch {
         self.arc = Arc::new(cumulative_arc(&path));
         self.path = Arc::new(path);
         self.sweep = None;
+        self.stopped_by = None;
     }
 }
 
@@ -169,6 +193,8 @@ pub struct Tracker {
     patrols: HashMap<String, HashMap<String, PatrolTrack>>,
     /// Running mean of a full decision's wall time, seconds.
     decide_wall_s: f64,
+    /// Full decisions taken (a [`decide`] call each).
+    decisions: u64,
 }
 
 impl Tracker {
@@ -181,6 +207,7 @@ impl Tracker {
             clocks: HashMap::new(),
             patrols: HashMap::new(),
             decide_wall_s: 0.005,
+            decisions: 0,
         }
     }
 
@@ -223,6 +250,7 @@ impl Tracker {
             clear: false,
             examined: false,
             sweep: None,
+            stopped_by: None,
         }
     }
 
@@ -231,14 +259,23 @@ impl Tracker {
         world.tracked_robots_on(map_id)
     }
 
-    /// Handles one trigger that arrived just now; returns the Replans to publish, in order.
-    pub fn handle(&mut self, world: &World, trigger: &Trigger) -> Vec<Replan> {
-        self.handle_at(world, trigger, Instant::now())
+    /// Full decisions taken so far (each a [`decide`] call: contact prediction against every
+    /// mover, and the sub-path and wait searches where one is predicted).
+    pub fn decisions(&self) -> u64 {
+        self.decisions
     }
 
-    /// Handles one trigger whose update arrived at `arrived`; returns the Replans to
-    /// publish, in order.
-    pub fn handle_at(&mut self, world: &World, trigger: &Trigger, arrived: Instant) -> Vec<Replan> {
+    /// Handles one trigger that arrived just now; returns the Replans to publish, in order.
+    pub fn handle(&mut self, world: &World, trigger: &Trigger) -> Vec<Replan> {
+        let mut out = Vec::new();
+        self.handle_each(world, trigger, Instant::now(), &mut |r| out.push(r));
+        out
+    }
+
+    /// Handles one trigger whose update arrived at `arrived`, passing each Replan to `emit`
+    /// as soon as it is decided (a trigger that concerns several robots does not hold the
+    /// first one's Replan back until the last is decided).
+    pub fn handle_each(&mut self, world: &World, trigger: &Trigger, arrived: Instant, emit: &mut dyn FnMut(Replan)) {
         if let Trigger::RobotState(id) = trigger {
             // Clocks are kept for tracked robots only (the map of them stays bounded).
             if let Some(st) = world.robot_state(id).filter(|_| world.tracked_plan(id).is_some()) {
@@ -293,17 +330,15 @@ impl Tracker {
             }
             Trigger::Map(map_id) => self.robots_on(world, map_id).into_iter().map(|r| (r, None)).collect(),
         };
-        let mut out = Vec::new();
         let map_changed = matches!(trigger, Trigger::Map(_));
         for (id, focus) in robots {
             if !self.sync_watch(world, &id) {
                 continue;
             }
             if let Some(r) = self.examine(world, &id, map_changed, focus) {
-                out.push(r);
+                emit(r);
             }
         }
-        out
     }
 
     /// Adds an obstacle's update to its track (or drops the track with the obstacle).
@@ -360,7 +395,23 @@ impl Tracker {
         };
         for plan in others {
             let other = &plan.robot_id;
-            if other.as_str() >= id || plan.map_id != map_id {
+            if other.as_str() == id || plan.map_id != map_id {
+                continue;
+            }
+            if other.as_str() > id {
+                // A robot that yields to this one keeps out of its way and is not predicted
+                // while it drives. One that holds still (waiting, or stopped for want of
+                // anything better) stands where it is until told otherwise: an obstacle, or
+                // the robot with priority drives into it (one following it down an aisle
+                // did, in the fleet scenario).
+                let stopped = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id && !matches!(w.hold, Hold::None));
+                if let (Some(w), Some(st)) = (stopped, world.robot_state(other)) {
+                    movers.push(Mover {
+                        id: other.clone(),
+                        trajectory: Trajectory::stationary(st.pose.x, st.pose.y, w.robot.radius_m),
+                        needs_sensing: false,
+                    });
+                }
                 continue;
             }
             match focus {
@@ -449,6 +500,20 @@ impl Tracker {
             if state.stamp - last < STOP_RECHECK_S {
                 return None;
             }
+            if let Some(cause) = watch.stopped_by.as_ref().filter(|c| state.stamp - c.decided_at < STOP_REDECIDE_S) {
+                let near = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).hypot(a.1 - b.1) <= STOP_STILL_M;
+                let unchanged = near((state.pose.x, state.pose.y), cause.robot_at)
+                    && earliest_conflict(&watched, &movers, &self.params).is_some_and(|(c, _, _)| {
+                        c.mover_id == cause.mover_id
+                            && movers.iter().find(|m| m.id == c.mover_id).is_some_and(|m| near(m.trajectory.position(state.stamp), cause.mover_at))
+                    });
+                if unchanged {
+                    if let Some(w) = self.watches.get_mut(id) {
+                        w.hold = Hold::Stopped(state.stamp);
+                    }
+                    return None;
+                }
+            }
         }
         // Mid-wait, the wait stands while standing still stays safe until it ends (one
         // contact test per mover); only then, or when the wait is over, is it re-decided.
@@ -461,6 +526,7 @@ impl Tracker {
             }
         }
         let t_decide = Instant::now();
+        self.decisions += 1;
         let decision = decide(env, &watched, &movers, &self.params, &self.repair);
         if tracing::enabled!(tracing::Level::TRACE) {
             let movers_now: Vec<String> = movers
@@ -535,6 +601,7 @@ impl Tracker {
             w.clear = matches!(decision, Decision::Clear | Decision::Follow { .. });
             w.examined = true;
             w.sweep = matches!(decision, Decision::Clear).then(|| BroadPhase::for_robot(&watched, &self.params, SWEEP_SLACK_S));
+            w.stopped_by = None;
             match &decision {
                 Decision::Clear if matches!(w.hold, Hold::Stopped(_)) => w.hold = Hold::None,
                 Decision::Clear => {
@@ -545,7 +612,15 @@ impl Tracker {
                     }
                 }
                 Decision::Wait { wait_s, .. } => w.hold = Hold::Waiting(state.stamp + watched.lag_s + wait_s),
-                Decision::Stop { .. } => w.hold = Hold::Stopped(state.stamp),
+                Decision::Stop { conflict } => {
+                    w.hold = Hold::Stopped(state.stamp);
+                    w.stopped_by = movers.iter().find(|m| m.id == conflict.mover_id).map(|m| StopCause {
+                        mover_id: m.id.clone(),
+                        mover_at: m.trajectory.position(state.stamp),
+                        robot_at: (state.pose.x, state.pose.y),
+                        decided_at: state.stamp,
+                    });
+                }
                 Decision::Proceed { .. } => w.hold = Hold::None,
                 Decision::Follow { path, .. } => {
                     w.set_path(path.clone());
@@ -576,6 +651,7 @@ impl Tracker {
             Err(_) => {
                 if let Some(w) = self.watches.get_mut(id) {
                     w.hold = Hold::Stopped(f64::NEG_INFINITY);
+                    w.stopped_by = None;
                 }
                 self.emit(id, ReplanAction::Stop, reason("blocked", None), from_index, from_index, vec![start], (*watch.path).clone(), None)
             }
@@ -712,24 +788,26 @@ pub fn spawn(
                 }
                 for (t, arrived) in &batch {
                     let t_examine = Instant::now();
-                    let replans = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| tracker.handle_at(&world, t, *arrived))) {
-                        Ok(r) => r,
-                        Err(_) => {
-                            tracing::error!(?t, "tracker panicked on a trigger; state reset");
-                            tracker = Tracker::new(params);
-                            Vec::new()
-                        }
-                    };
-                    let replanned = !replans.is_empty();
-                    let took = t_examine.elapsed();
-                    if took.as_secs_f64() > 0.002 {
-                        tracing::debug!(trigger = ?t, took_ms = took.as_secs_f64() * 1e3, replans = replans.len(), "slow examination");
-                    }
-                    for r in replans {
+                    let mut replans = 0usize;
+                    // Each Replan is published the moment it is decided; its latency is
+                    // taken then.
+                    let mut emit = |r: Replan| {
                         tracing::info!(robot_id = %r.robot_id, revision = r.revision, action = ?r.action, kind = %r.reason.kind, "replan");
                         publish(r);
+                        stats.record(arrived.elapsed().as_secs_f64(), true);
+                        replans += 1;
+                    };
+                    if std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| tracker.handle_each(&world, t, *arrived, &mut emit))).is_err() {
+                        tracing::error!(?t, "tracker panicked on a trigger; state reset");
+                        tracker = Tracker::new(params);
                     }
-                    stats.record(arrived.elapsed().as_secs_f64(), replanned);
+                    let took = t_examine.elapsed();
+                    if took.as_secs_f64() > 0.002 {
+                        tracing::debug!(trigger = ?t, took_ms = took.as_secs_f64() * 1e3, replans, "slow examination");
+                    }
+                    if replans == 0 {
+                        stats.record(arrived.elapsed().as_secs_f64(), false);
+                    }
                 }
             }
         })?;
@@ -900,6 +978,50 @@ mod tests {
     }
 
     #[test]
+    fn a_robot_that_yields_is_avoided_once_it_has_stopped_in_the_way() {
+        let path = straight();
+        let world = world_with_robot(&path);
+        // r2 (yields to r1) stands on r1's path at x = 8, across it.
+        let down: Vec<Pose> = (0..=110).map(|i| Pose::new(8.0, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
+        world
+            .track(TrackedPlan {
+                plan_id: "p2".into(),
+                robot_id: "r2".into(),
+                map_id: "floor".into(),
+                map_version: world.map_version("floor").unwrap(),
+                planner: PlannerKind::HybridAstar,
+                path: Arc::new(down.clone()),
+                robot: RobotParams::default(),
+                allow_unknown: false,
+                stamp: None,
+                created: Instant::now(),
+            })
+            .unwrap();
+        let r2_state = RobotState { map_id: "floor".into(), pose: down[60], speed: 0.0, stamp: 0.0, plan_id: Some("p2".into()) };
+        world.put_robot_state("r2", r2_state).unwrap();
+        world.put_robot_state("r1", state(2.0, 0.0)).unwrap();
+        let mut t = Tracker::new(ReplanParams::default());
+        assert!(t.sync_watch(&world, "r2"));
+        // While r2 may drive on, r1 has priority and ignores it (r2 itself is told to yield).
+        let first = t.handle(&world, &Trigger::RobotState("r1".into()));
+        assert!(first.iter().all(|r| r.robot_id == "r2"), "{first:?}");
+        // r2 has stopped where it stands: r1 must not drive into it.
+        if let Some(w) = t.watches.get_mut("r2") {
+            w.hold = Hold::Stopped(0.0);
+        }
+        world.put_robot_state("r1", state(2.1, 0.1)).unwrap();
+        let out: Vec<Replan> = t.handle(&world, &Trigger::RobotState("r1".into())).into_iter().filter(|r| r.robot_id == "r1").collect();
+        assert_eq!(out.len(), 1, "{out:?}");
+        assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r2"));
+        // Whatever r1 is told keeps it off r2's disc: judged by stepping the new path.
+        let r = &out[0];
+        if r.action == ReplanAction::Follow {
+            let gap = r.path.iter().map(|p| (p.x - down[60].x).hypot(p.y - down[60].y)).fold(f64::INFINITY, f64::min);
+            assert!(gap > 0.6, "the detour passes {gap} m from the stopped robot's centre");
+        }
+    }
+
+    #[test]
     fn a_stopped_robot_resumes_when_the_way_clears() {
         // Corridor 1.2 m wide: a box in it leaves no detour and nothing to wait for.
         let world = World::new(Limits::default());
@@ -948,5 +1070,58 @@ mod tests {
         assert_eq!(out[0].action, ReplanAction::Follow);
         assert_eq!(out[0].reason.kind, "resume");
         assert_eq!(out[0].revision, 2);
+    }
+
+    #[test]
+    fn a_stop_against_a_blocker_that_stands_still_is_not_searched_again_and_again() {
+        let path: Vec<Pose> = (0..=250).map(|i| Pose::new(2.0 + i as f64 * 0.1, 2.0, 0.0)).collect();
+        let world = World::new(Limits::default());
+        let mut grid = OccupancyGrid::free(300, 40, 0.1, (0.0, 0.0)).unwrap();
+        for cx in 0..300 {
+            for cy in (0..40).filter(|cy| !(14..26).contains(cy)) {
+                grid.set(cx, cy, 100);
+            }
+        }
+        let tk = world.map_arriving("corridor").unwrap();
+        world.map_built(&tk, Some(MapVersion::build("corridor".into(), tk.seq, grid))).unwrap();
+        world
+            .track(TrackedPlan {
+                plan_id: "p1".into(),
+                robot_id: "r1".into(),
+                map_id: "corridor".into(),
+                map_version: world.map_version("corridor").unwrap(),
+                planner: PlannerKind::HybridAstar,
+                path: Arc::new(path.clone()),
+                robot: RobotParams::default(),
+                allow_unknown: false,
+                stamp: None,
+                created: Instant::now(),
+            })
+            .unwrap();
+        let st = |stamp: f64| RobotState { map_id: "corridor".into(), pose: path[0], speed: 0.0, stamp, plan_id: None };
+        let boxed = |x: f64, stamp: f64| Obstacle { x, y: 2.0, radius: 0.4, vx: 0.0, vy: 0.0, stamp };
+        world.put_robot_state("r1", st(0.0)).unwrap();
+        world.put_obstacle("corridor", "box", boxed(10.0, 0.0)).unwrap();
+        let mut t = Tracker::new(ReplanParams::default());
+        let out = t.handle(&world, &Trigger::RobotState("r1".into()));
+        assert_eq!(out.iter().map(|r| r.action).collect::<Vec<_>>(), [ReplanAction::Stop]);
+        let after_stop = t.decisions();
+        // The robot reports at 10 Hz, the box has not moved: the stop is kept without a
+        // full decision until STOP_REDECIDE_S has passed, then decided again (still a stop,
+        // so nothing is published).
+        for k in 1..20 {
+            world.put_robot_state("r1", st(k as f64 * 0.1)).unwrap();
+            assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+        }
+        assert_eq!(t.decisions(), after_stop, "a stop was searched again with nothing changed");
+        world.put_robot_state("r1", st(2.05)).unwrap();
+        assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+        assert_eq!(t.decisions(), after_stop + 1, "no full re-decision after STOP_REDECIDE_S");
+        // The box is pushed 20 cm along the corridor (still in the way): decided again at
+        // the next re-check.
+        world.put_obstacle("corridor", "box", boxed(10.2, 2.1)).unwrap();
+        world.put_robot_state("r1", st(2.6)).unwrap();
+        assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+        assert_eq!(t.decisions(), after_stop + 2, "a blocker that moved did not bring a re-decision");
     }
 }
