@@ -1021,16 +1021,13 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_stopped_robot_resumes_when_the_way_clears() {
-        // Corridor 1.2 m wide: a box in it leaves no detour and nothing to wait for.
+    /// A corridor 1.2 m wide (y 1.4 to 2.6 m, 30 m long) with `r1` tracked along its middle.
+    fn corridor_with_robot() -> (World, Vec<Pose>) {
         let world = World::new(Limits::default());
         let mut grid = OccupancyGrid::free(300, 40, 0.1, (0.0, 0.0)).unwrap();
         for cx in 0..300 {
-            for cy in 0..40 {
-                if !(14..26).contains(&cy) {
-                    grid.set(cx, cy, 100);
-                }
+            for cy in (0..40).filter(|cy| !(14..26).contains(cy)) {
+                grid.set(cx, cy, 100);
             }
         }
         let tk = world.map_arriving("corridor").unwrap();
@@ -1050,6 +1047,13 @@ mod tests {
                 created: Instant::now(),
             })
             .unwrap();
+        (world, path)
+    }
+
+    #[test]
+    fn a_stopped_robot_resumes_when_the_way_clears() {
+        // A box in the corridor leaves no detour and nothing to wait for.
+        let (world, path) = corridor_with_robot();
         let st = |stamp: f64| RobotState { map_id: "corridor".into(), pose: path[0], speed: 1.0, stamp, plan_id: None };
         world.put_robot_state("r1", st(0.0)).unwrap();
         world.put_obstacle("corridor", "box", Obstacle { x: 10.0, y: 2.0, radius: 0.4, vx: 0.0, vy: 0.0, stamp: 0.0 }).unwrap();
@@ -1074,30 +1078,7 @@ mod tests {
 
     #[test]
     fn a_stop_against_a_blocker_that_stands_still_is_not_searched_again_and_again() {
-        let path: Vec<Pose> = (0..=250).map(|i| Pose::new(2.0 + i as f64 * 0.1, 2.0, 0.0)).collect();
-        let world = World::new(Limits::default());
-        let mut grid = OccupancyGrid::free(300, 40, 0.1, (0.0, 0.0)).unwrap();
-        for cx in 0..300 {
-            for cy in (0..40).filter(|cy| !(14..26).contains(cy)) {
-                grid.set(cx, cy, 100);
-            }
-        }
-        let tk = world.map_arriving("corridor").unwrap();
-        world.map_built(&tk, Some(MapVersion::build("corridor".into(), tk.seq, grid))).unwrap();
-        world
-            .track(TrackedPlan {
-                plan_id: "p1".into(),
-                robot_id: "r1".into(),
-                map_id: "corridor".into(),
-                map_version: world.map_version("corridor").unwrap(),
-                planner: PlannerKind::HybridAstar,
-                path: Arc::new(path.clone()),
-                robot: RobotParams::default(),
-                allow_unknown: false,
-                stamp: None,
-                created: Instant::now(),
-            })
-            .unwrap();
+        let (world, path) = corridor_with_robot();
         let st = |stamp: f64| RobotState { map_id: "corridor".into(), pose: path[0], speed: 0.0, stamp, plan_id: None };
         let boxed = |x: f64, stamp: f64| Obstacle { x, y: 2.0, radius: 0.4, vx: 0.0, vy: 0.0, stamp };
         world.put_robot_state("r1", st(0.0)).unwrap();
