@@ -4,15 +4,17 @@
 //! [`Tracker`] is synchronous: [`Tracker::handle`] takes one [`Trigger`] (a robot state, an
 //! obstacle update, a map version, a new tracked plan), reads what it needs from the
 //! [`World`], runs [`crate::replan::decide`] for the robots the trigger concerns, and returns
-//! the Replans to publish. Only the robots an update can affect are re-examined: an obstacle
+//! the Replans to publish ([`Tracker::handle_each`] hands each one over as soon as it is
+//! decided). Only the robots an update can affect are re-examined: an obstacle
 //! update re-checks the robots on its map against everything, a robot state re-checks that
 //! robot (and the robots that yield to it). [`spawn`] runs it on a thread of its own fed by a
 //! bounded channel, so the subscribers never wait for it.
 //!
 //! Per robot it keeps the current revision of the path (after splices), the revision
 //! number, progress along the path, and a hold: after a `wait` it stays quiet until the wait
-//! is over unless the conflict now needs a longer one; after a `stop` it re-examines on each
-//! of the robot's states and pushes a `follow` (reason `resume`) once the way is clear.
+//! is over unless the conflict now needs a longer one; after a `stop` it re-examines on the
+//! robot's states (a contact prediction while the blocker stands still, a full decision
+//! every [`STOP_REDECIDE_S`]) and pushes a `follow` (reason `resume`) once the way is clear.
 //! Updates of single movers (an obstacle, another robot) are first checked against that
 //! mover alone: a robot with nothing to do stays untouched unless that mover now threatens
 //! it, which keeps a busy map's cost near one contact test per robot per update.
@@ -20,8 +22,9 @@
 //! **Fleets.** Every other tracked robot on the same map is a mover predicted along its own
 //! plan from its last state (not a straight-line extrapolation). Priority is by robot id:
 //! the robot with the greater id yields (detours or waits) to the one with the smaller id,
-//! which ignores it, so two robots never both swerve and the outcome does not depend on
-//! message order.
+//! which ignores it while it drives, so two robots never both swerve and the outcome does
+//! not depend on message order. A yielding robot that holds still (waiting or stopped) is
+//! a standing disc to everyone.
 use super::world::{TrackedPlan, World};
 use crate::geom::Pose;
 use crate::patrol::{PatrolTrack, Sample};
