@@ -826,18 +826,14 @@ mod tests {
     use nomopp_proto::validate::Limits;
     use std::time::Instant;
 
-    fn world_with_robot(path: &[Pose]) -> World {
-        let world = World::new(Limits::default());
-        let grid = OccupancyGrid::free(300, 120, 0.1, (0.0, 0.0)).unwrap();
-        let t = world.map_arriving("floor").unwrap();
-        world.map_built(&t, Some(MapVersion::build("floor".into(), t.seq, grid))).unwrap();
-        let version = world.map_version("floor").unwrap();
+    /// Tracks `path` as plan `plan_id` of `robot_id` on the current version of `map_id`.
+    fn track(world: &World, robot_id: &str, plan_id: &str, map_id: &str, path: &[Pose]) {
         world
             .track(TrackedPlan {
-                plan_id: "p1".into(),
-                robot_id: "r1".into(),
-                map_id: "floor".into(),
-                map_version: version,
+                plan_id: plan_id.into(),
+                robot_id: robot_id.into(),
+                map_id: map_id.into(),
+                map_version: world.map_version(map_id).unwrap(),
                 planner: PlannerKind::HybridAstar,
                 path: Arc::new(path.to_vec()),
                 robot: RobotParams::default(),
@@ -846,6 +842,14 @@ mod tests {
                 created: Instant::now(),
             })
             .unwrap();
+    }
+
+    fn world_with_robot(path: &[Pose]) -> World {
+        let world = World::new(Limits::default());
+        let grid = OccupancyGrid::free(300, 120, 0.1, (0.0, 0.0)).unwrap();
+        let t = world.map_arriving("floor").unwrap();
+        world.map_built(&t, Some(MapVersion::build("floor".into(), t.seq, grid))).unwrap();
+        track(&world, "r1", "p1", "floor", path);
         world
     }
 
@@ -947,21 +951,7 @@ mod tests {
         let world = world_with_robot(&path);
         // r2 drives down across r1's path at x = 8, both reaching (8, 6) at t = 6.
         let down: Vec<Pose> = (0..=110).map(|i| Pose::new(8.0, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
-        let version = world.map_version("floor").unwrap();
-        world
-            .track(TrackedPlan {
-                plan_id: "p2".into(),
-                robot_id: "r2".into(),
-                map_id: "floor".into(),
-                map_version: version,
-                planner: PlannerKind::HybridAstar,
-                path: Arc::new(down.clone()),
-                robot: RobotParams::default(),
-                allow_unknown: false,
-                stamp: None,
-                created: Instant::now(),
-            })
-            .unwrap();
+        track(&world, "r2", "p2", "floor", &down);
         world.put_robot_state("r1", state(2.0, 0.0)).unwrap();
         world
             .put_robot_state(
@@ -986,20 +976,7 @@ mod tests {
         let world = world_with_robot(&path);
         // r2 (yields to r1) stands on r1's path at x = 8, across it.
         let down: Vec<Pose> = (0..=110).map(|i| Pose::new(8.0, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
-        world
-            .track(TrackedPlan {
-                plan_id: "p2".into(),
-                robot_id: "r2".into(),
-                map_id: "floor".into(),
-                map_version: world.map_version("floor").unwrap(),
-                planner: PlannerKind::HybridAstar,
-                path: Arc::new(down.clone()),
-                robot: RobotParams::default(),
-                allow_unknown: false,
-                stamp: None,
-                created: Instant::now(),
-            })
-            .unwrap();
+        track(&world, "r2", "p2", "floor", &down);
         let r2_state = RobotState { map_id: "floor".into(), pose: down[60], speed: 0.0, stamp: 0.0, plan_id: Some("p2".into()) };
         world.put_robot_state("r2", r2_state).unwrap();
         world.put_robot_state("r1", state(2.0, 0.0)).unwrap();
@@ -1036,20 +1013,7 @@ mod tests {
         let tk = world.map_arriving("corridor").unwrap();
         world.map_built(&tk, Some(MapVersion::build("corridor".into(), tk.seq, grid))).unwrap();
         let path: Vec<Pose> = (0..=250).map(|i| Pose::new(2.0 + i as f64 * 0.1, 2.0, 0.0)).collect();
-        world
-            .track(TrackedPlan {
-                plan_id: "p1".into(),
-                robot_id: "r1".into(),
-                map_id: "corridor".into(),
-                map_version: world.map_version("corridor").unwrap(),
-                planner: PlannerKind::HybridAstar,
-                path: Arc::new(path.clone()),
-                robot: RobotParams::default(),
-                allow_unknown: false,
-                stamp: None,
-                created: Instant::now(),
-            })
-            .unwrap();
+        track(&world, "r1", "p1", "corridor", &path);
         (world, path)
     }
 
