@@ -358,6 +358,11 @@ def summarise(world, check, ha_len, ha_time, results, reps, budgets, target_max)
         "ours_rrt_length_mean_m": mean(rrt_ok),
         "ours_rrt_time_mean_s": mean([r["time_s"] for r in ours["rrt"]["runs"] if r.get("ok")]),
     }
+    # The strengthened RRT of sessions 1-4 (cheapest of the k nearest as parent), if exported.
+    if "rrt_cheapest_of_k" in ours:
+        ck = [r["length_m"] for r in ours["rrt_cheapest_of_k"]["runs"] if r.get("ok")]
+        row["ours_rrt_cheapest_of_k_success"] = f"{len(ck)}/{len(ours['rrt_cheapest_of_k']['runs'])}"
+        row["ours_rrt_cheapest_of_k_length_mean_m"] = mean(ck)
     for key, v in ours["rrt_star"].items():
         lens = [r["length_m"] for r in v["runs"] if r.get("ok")]
         row[f"ours_rrt_star_{float(key):g}s_success"] = f"{len(lens)}/{len(v['runs'])}"
@@ -402,6 +407,8 @@ def summarise(world, check, ha_len, ha_time, results, reps, budgets, target_max)
     row["ratio_ha_len_over_ompl_rrtstar_1s"] = ratio(ha_len, star_short)
     row["ompl_rrtstar_1s_success"] = row.get(f"ompl_RRTstar_{b_short:g}s_success")
     row["ratio_ha_len_over_our_rrt"] = ratio(ha_len, row["ours_rrt_length_mean_m"])
+    row["ratio_ha_len_over_our_rrt_cheapest_of_k"] = ratio(ha_len, row.get("ours_rrt_cheapest_of_k_length_mean_m"))
+    row["ratio_ha_len_over_ompl_rrt"] = ratio(ha_len, row.get("ompl_RRT_length_mean_m"))
     med = row.get("ompl_RRTstar_time_to_hybrid_astar_length_median_s")
     if isinstance(med, float):
         row["ratio_ha_time_over_ompl_rrtstar_time_to_ha_len"] = ratio(ha_time, med)
@@ -419,6 +426,7 @@ def print_table(rows, budgets, target_max):
     lines = [
         ("Hybrid-A* (ours) length m / time s", lambda r: f"{fmt(r['ours_hybrid_astar_length_m'])} / {fmt(r['ours_hybrid_astar_time_s'], 3)}"),
         ("RRT (ours) mean length m [succ]", lambda r: f"{fmt(r['ours_rrt_length_mean_m'])} [{r['ours_rrt_success']}]"),
+        ("RRT cheapest-of-k (ours) mean length m [succ]", lambda r: f"{fmt(r.get('ours_rrt_cheapest_of_k_length_mean_m'))} [{r.get('ours_rrt_cheapest_of_k_success')}]"),
     ]
     for b in budgets:
         lines.append((f"RRT* (ours) {b:g} s mean length m", lambda r, b=b: f"{fmt(r.get(f'ours_rrt_star_{b:g}s_length_mean_m'))} [{r.get(f'ours_rrt_star_{b:g}s_success')}]"))
@@ -432,6 +440,8 @@ def print_table(rows, budgets, target_max):
     lines += [
         ("HA* len / OMPL RRT* 1 s len (<= 0.9)", lambda r: f"{fmt(r.get('ratio_ha_len_over_ompl_rrtstar_1s'), 3)} (over {r.get('ompl_rrtstar_1s_success')} solved)"),
         ("HA* len / our RRT len (<= 0.75)", lambda r: fmt(r["ratio_ha_len_over_our_rrt"], 3)),
+        ("HA* len / our RRT cheapest-of-k len", lambda r: fmt(r.get("ratio_ha_len_over_our_rrt_cheapest_of_k"), 3)),
+        ("HA* len / OMPL RRT len", lambda r: fmt(r.get("ratio_ha_len_over_ompl_rrt"), 3)),
         ("HA* time / OMPL RRT* time to HA* len (<= 0.05)", lambda r: fmt(r.get("ratio_ha_time_over_ompl_rrtstar_time_to_ha_len"), 4)),
         ("checker mismatches vs Rust (probe)", lambda r: str(r["checker_probe_mismatches"])),
     ]

@@ -10,7 +10,8 @@
 //! - `probe`: random points with `Env::disc_free` at the robot radius, so that the Python
 //!   checker can prove it agrees with ours;
 //! - `ours`: Hybrid-A* (one run, deterministic; its path too), RRT (`--seeds` seeds, first
-//!   path) and RRT* (the same seeds, 1 s and 5 s budgets via `Budget::with_time_limit`, sample
+//!   path; LaValle's with OMPL's defaults, and `rrt_cheapest_of_k`, the strengthened variant of
+//!   sessions 1-4: cheapest of 8 neighbours, 4 m step, goal bias 0.1) and RRT* (the same seeds, 1 s and 5 s budgets via `Budget::with_time_limit`, sample
 //!   cap lifted so the time budget is what stops it), each with length and planning time.
 //!
 //! Run (no zenoh):
@@ -18,7 +19,7 @@
 use nomopp_proto::msg::PlannerKind;
 use planner_service::geom::Pose;
 use planner_service::grid::generate::{maze, warehouse, World};
-use planner_service::search::rrt::{Rrt, RrtParams, RrtStar};
+use planner_service::search::rrt::{Extension, Rrt, RrtParams, RrtStar};
 use planner_service::search::{planner_for, Budget, Planner, Problem, RobotModel};
 use planner_service::Env;
 use rand::{Rng, SeedableRng};
@@ -104,15 +105,21 @@ fn export(name: &str, world: &World, seeds: u64, budgets: &[f64], outdir: &str) 
     let hybrid = run(ha.as_ref(), &problem, &env, Some(30.0), true);
     eprintln!("[{name}] hybrid_astar: {}", json!({"ok": hybrid["ok"], "length_m": hybrid["length_m"], "time_s": hybrid["time_s"], "error": hybrid["error"]}));
 
-    let mut rrt_runs = Vec::new();
-    for seed in 0..seeds {
-        let p = Rrt { params: RrtParams { seed, ..RrtParams::default() } };
-        let mut r = run(&p, &problem, &env, Some(30.0), false);
-        r["seed"] = json!(seed);
-        rrt_runs.push(r);
+    // Our RRT (LaValle's, OMPL's defaults) and the strengthened variant of sessions 1-4.
+    let cheapest = RrtParams { extension: Extension::CheapestOfK, step_m: Some(4.0), goal_bias: 0.1, ..RrtParams::default() };
+    let mut rrt = serde_json::Map::new();
+    for (key, params) in [("rrt", RrtParams::default()), ("rrt_cheapest_of_k", cheapest)] {
+        let mut runs = Vec::new();
+        for seed in 0..seeds {
+            let p = Rrt { params: RrtParams { seed, ..params.clone() } };
+            let mut r = run(&p, &problem, &env, Some(30.0), false);
+            r["seed"] = json!(seed);
+            runs.push(r);
+        }
+        let s = summary(&runs);
+        eprintln!("[{name}] {key}: {s}");
+        rrt.insert(key.into(), json!({ "params": format!("{params:?}"), "runs": runs, "summary": s }));
     }
-    let rrt_summary = summary(&rrt_runs);
-    eprintln!("[{name}] rrt: {rrt_summary}");
 
     let mut star = serde_json::Map::new();
     for &b in budgets {
@@ -150,7 +157,8 @@ fn export(name: &str, world: &World, seeds: u64, budgets: &[f64], outdir: &str) 
         "probe": { "radius_m": ROBOT_RADIUS_M, "points": probe, "layout": "[x, y, Env::disc_free(x, y, radius)]" },
         "ours": {
             "hybrid_astar": hybrid,
-            "rrt": { "runs": rrt_runs, "summary": rrt_summary },
+            "rrt": rrt["rrt"],
+            "rrt_cheapest_of_k": rrt["rrt_cheapest_of_k"],
             "rrt_star": Value::Object(star),
         },
     });

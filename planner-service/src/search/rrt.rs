@@ -1,19 +1,27 @@
 //! RRT and RRT\* baselines for the same car (the paper's comparison, Tables III-IV).
 //!
-//! Both grow a tree from the start with Dubins steering at the robot's minimum turning
-//! radius (LaValle 1998; Karaman and Frazzoli 2011), seeded so runs repeat:
-//! 1. sample a pose uniformly over the map's free cells (or the goal, with probability
-//!    `goal_bias`), pulled to within `step_m` of its nearest tree node;
-//! 2. connect the best of the `k_nearest` Euclidean neighbours (a kiddo k-d tree, not a
-//!    linear scan) by the shortest Dubins curve, every chord piece checked with
-//!    [`Env::segment_free`] (the same check and path contract as Hybrid-A\*);
-//! 3. try a Dubins shot from the new node to the goal pose.
+//! Both grow a tree from the start with Dubins curves at the robot's minimum turning radius
+//! (LaValle 1998; Karaman and Frazzoli 2011), seeded so runs repeat. Each sample is a pose
+//! drawn uniformly over the map's free cells with a random heading (or the goal, with
+//! probability `goal_bias`); nearest nodes come from a kiddo k-d tree (not a linear scan);
+//! every chord piece is checked with [`Env::segment_free`] (the same check and path contract
+//! as Hybrid-A\*); after each new node, a Dubins shot to the goal pose is tried.
 //!
-//! RRT stops at the first path. RRT\* picks the cheapest parent among the nodes within
-//! `r(n) = min(gamma * (ln n / n)^(1/2), step_m)` and rewires them through the new node
-//! when cheaper, and keeps improving the best path until its budget (time limit or
-//! `max_samples`) runs out. `expansions` counts samples drawn.
-use super::hybrid_astar::analytic::{dubins_shot, ShotSpec};
+//! **RRT** ([`Extension::Steer`], the default) is LaValle's: the node nearest the sample in
+//! the Dubins metric (the shortest Dubins curve among its `k_nearest` Euclidean neighbours,
+//! which bound the metric from below) drives that curve toward the sample for at most
+//! `step_m`, and the new node is where the step ends. Its defaults are OMPL's (range 0.2 x
+//! the maximum extent, goal bias 0.05), so that "our RRT" is the reference RRT on our maps:
+//! first paths of 95.5 / 84.3 m on the case-study maze / warehouse against OMPL RRT's
+//! 98.2 / 81.6 m (bench/ompl/README.md). It stops at the first path.
+//! [`Extension::CheapestOfK`] keeps the strengthened variant of earlier sessions (the
+//! cheapest of the k nearest as the parent of a full curve), reported beside it.
+//!
+//! **RRT\*** pulls the sample to within `step_m` (4 m) of its nearest node, picks the
+//! cheapest parent among the nodes within `r(n) = min(gamma * (ln n / n)^(1/2), step_m)`,
+//! rewires them through the new node when cheaper, and keeps improving the best path until
+//! its budget (time limit or `max_samples`) runs out. `expansions` counts samples drawn.
+use super::hybrid_astar::analytic::{dubins_shot, dubins_steer, ShotSpec};
 use super::hybrid_astar::heuristic::dubins_distance as dubins_length;
 use super::{check_endpoints, Budget, Planner, Problem, Solution};
 use crate::collision::Env;
@@ -28,12 +36,17 @@ use rand_chacha::ChaCha8Rng;
 pub struct RrtParams {
     /// Seed of the sampler. Default 0.
     pub seed: u64,
-    /// Probability of sampling the goal. Default 0.1.
+    /// Probability of sampling the goal. Default 0.05 for RRT (OMPL's), 0.1 for RRT\*.
     pub goal_bias: f64,
-    /// Longest straight-line reach of one extension, metres. Default 4.
-    pub step_m: f64,
-    /// Neighbours considered for the nearest node. Default 8.
+    /// Longest reach of one extension, metres (RRT: along the Dubins curve; RRT\*: straight
+    /// line to the pulled sample, and the cap of the rewiring radius). `None`: OMPL's default
+    /// range, 0.2 x the map's maximum extent ([`ompl_default_range`]). Default `None` for RRT,
+    /// 4 m for RRT\*.
+    pub step_m: Option<f64>,
+    /// Euclidean neighbours (k-d tree) among which the extension's node is chosen. Default 8.
     pub k_nearest: usize,
+    /// How plain RRT extends its tree (RRT\* always chooses its parent and rewires).
+    pub extension: Extension,
     /// Samples before giving up (RRT) or stopping (RRT\*). Default 50 000 for RRT, 4 000 for RRT\*.
     pub max_samples: u64,
     /// RRT\* rewiring constant `gamma` (metres); default 30, above Karaman and Frazzoli's
@@ -41,10 +54,35 @@ pub struct RrtParams {
     pub gamma: f64,
 }
 
+/// How plain RRT grows its tree toward a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Extension {
+    /// LaValle's RRT (the default): the node nearest the sample in the Dubins metric (the
+    /// shortest of the `k_nearest` Euclidean neighbours' Dubins curves to it) drives that
+    /// curve for at most `step_m`; the new node is where the step ends. OMPL's RRT does the
+    /// same with its range.
+    #[default]
+    Steer,
+    /// A strengthened RRT (the baseline of sessions 1-4): the sample, pulled to within
+    /// `step_m` of its nearest node, is reached by a full Dubins curve from the cheapest
+    /// (cost-to-come plus curve length) of the `k_nearest` neighbours: RRT\*'s choose-parent
+    /// step without its rewiring. Its first paths are 25-30% shorter than LaValle's.
+    CheapestOfK,
+}
+
 impl Default for RrtParams {
     fn default() -> Self {
-        RrtParams { seed: 0, goal_bias: 0.1, step_m: 4.0, k_nearest: 8, max_samples: 50_000, gamma: 30.0 }
+        RrtParams { seed: 0, goal_bias: 0.05, step_m: None, k_nearest: 8, extension: Extension::Steer, max_samples: 50_000, gamma: 30.0 }
     }
+}
+
+/// OMPL's default range of RRT and RRT\* (`0.2 * maximumExtent`): for its SE(2) and Dubins
+/// spaces the extent is the bounds' diagonal plus 0.5 * pi (SO(2) at weight 0.5). 13.1 m on
+/// the 50 x 40 m case-study maps.
+pub fn ompl_default_range(env: &Env) -> f64 {
+    let (ox, oy) = env.grid().origin();
+    let (fx, fy) = env.grid().far_corner();
+    0.2 * ((fx - ox).hypot(fy - oy) + 0.5 * std::f64::consts::PI)
 }
 
 /// Plain RRT: the first path found.
@@ -63,7 +101,7 @@ pub struct RrtStar {
 
 impl Default for RrtStar {
     fn default() -> Self {
-        RrtStar { params: RrtParams { max_samples: 4_000, ..RrtParams::default() } }
+        RrtStar { params: RrtParams { goal_bias: 0.1, step_m: Some(4.0), max_samples: 4_000, ..RrtParams::default() } }
     }
 }
 
@@ -154,6 +192,10 @@ fn grow(params: &RrtParams, star: bool, problem: &Problem, env: &Env, budget: &B
         robot_radius_m: problem.robot.radius_m,
     };
     let (start, goal) = (problem.start, problem.goal);
+    let step_m = params.step_m.unwrap_or_else(|| ompl_default_range(env));
+    if !(step_m.is_finite() && step_m > 0.0) {
+        return Err(PlanError::Invalid(format!("RRT step {step_m} m must be positive")));
+    }
     let mut g = Grower { spec, nodes: Vec::new(), index: KdTree::new(), children: Vec::new() };
     g.add(TreeNode { pose: start, parent: None, cost: 0.0, edge: Vec::new() });
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
@@ -186,8 +228,25 @@ fn grow(params: &RrtParams, star: bool, problem: &Problem, env: &Env, budget: &B
         let Some(closest) = near.first() else { continue };
         let cp = g.nodes[closest.item as usize].pose;
         let d = closest.distance.sqrt();
-        if d > params.step_m {
-            let w = params.step_m / d;
+        if !star && params.extension == Extension::Steer {
+            let nearest = near
+                .iter()
+                .map(|nn| (nn.item as usize, dubins_length(&g.nodes[nn.item as usize].pose, &target, rho)))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            let Some((from_id, _)) = nearest else { continue };
+            let from = g.nodes[from_id].pose;
+            let Some(edge) = dubins_steer(env, &from, &target, step_m, &g.spec) else { continue };
+            let Some(&end) = edge.last() else { continue };
+            let cost = g.nodes[from_id].cost + path_length(&[vec![from], edge.clone()].concat());
+            let id = g.add(TreeNode { pose: end, parent: Some(from_id), cost, edge });
+            if let Some(tail) = dubins_shot(env, &end, &goal, &g.spec) {
+                best = Some((cost + path_length(&[vec![end], tail.clone()].concat()), id, tail));
+                break;
+            }
+            continue;
+        }
+        if d > step_m {
+            let w = step_m / d;
             target.x = cp.x + w * (target.x - cp.x);
             target.y = cp.y + w * (target.y - cp.y);
             if !env.disc_free(target.x, target.y, problem.robot.radius_m) {
@@ -201,7 +260,7 @@ fn grow(params: &RrtParams, star: bool, problem: &Problem, env: &Env, budget: &B
         let n = g.nodes.len() as f64;
         let mut candidates: Vec<usize> = near.iter().map(|nn| nn.item as usize).collect();
         if star {
-            let radius = (params.gamma * ((n + 1.0).ln() / (n + 1.0)).sqrt()).min(params.step_m).max(2.0 * rho);
+            let radius = (params.gamma * ((n + 1.0).ln() / (n + 1.0)).sqrt()).min(step_m).max(2.0 * rho);
             candidates = g
                 .index
                 .within::<SquaredEuclidean>(&[target.x, target.y], radius * radius)
@@ -349,6 +408,26 @@ mod tests {
     }
 
     #[test]
+    fn the_strengthened_variant_also_finds_drivable_paths() {
+        let env = walled();
+        let p = problem();
+        let params = RrtParams { extension: Extension::CheapestOfK, step_m: Some(4.0), goal_bias: 0.1, ..RrtParams::default() };
+        let a = Rrt { params }.plan(&p, &env, &Budget::with_time_limit(10.0)).unwrap();
+        check_path(env.grid(), &a.path, &contract(&p)).unwrap();
+        assert!(a.length_m > 18.0);
+    }
+
+    #[test]
+    fn the_default_range_is_ompls_and_a_bad_step_is_refused() {
+        let g = OccupancyGrid::free(500, 400, 0.1, (0.0, 0.0)).unwrap();
+        let env = Env::new(Arc::new(g), false);
+        // 0.2 * (sqrt(50^2 + 40^2) + pi / 2) = 13.12 m: the 13.1 m OMPL reports on these maps.
+        assert!((ompl_default_range(&env) - 13.12).abs() < 0.01);
+        let bad = Rrt { params: RrtParams { step_m: Some(0.0), ..RrtParams::default() } };
+        assert!(matches!(bad.plan(&problem(), &walled(), &Budget::unlimited()), Err(PlanError::Invalid(_))));
+    }
+
+    #[test]
     fn the_same_seed_gives_the_same_path() {
         let env = walled();
         let p = problem();
@@ -369,7 +448,7 @@ mod tests {
         for seed in 0..4 {
             let params = RrtParams { seed, ..RrtParams::default() };
             rrt_total += Rrt { params: params.clone() }.plan(&p, &env, &Budget::unlimited()).unwrap().length_m;
-            let sp = RrtParams { max_samples: 3000, ..params };
+            let sp = RrtParams { seed, max_samples: 3000, ..RrtStar::default().params };
             star_total += RrtStar { params: sp }.plan(&p, &env, &Budget::unlimited()).unwrap().length_m;
         }
         assert!(star_total < rrt_total, "RRT* {star_total} vs RRT {rrt_total}");

@@ -30,18 +30,61 @@ pub fn dubins_shot(env: &Env, from: &Pose, goal: &Pose, spec: &ShotSpec) -> Opti
     if distance(from, goal) < 1e-9 && crate::geom::angle_diff(from.theta, goal.theta).abs() < 1e-9 {
         return Some(vec![*goal]);
     }
+    let mut out = walk_dubins(env, from, goal, spec, f64::INFINITY)?;
+    // Replace the computed end (equal to the goal up to rounding) by the goal itself, and
+    // check the last piece as it will be returned.
+    let before = if out.len() >= 2 { out[out.len() - 2] } else { *from };
+    match out.last_mut() {
+        // Within 1e-5 m: the loop removal of `dubins_path` may move the end by 1e-6 * rho.
+        Some(last) if distance(last, goal) < 1e-5 => *last = *goal,
+        Some(_) => return None,
+        None => {
+            if distance(from, goal) > 1e-6 {
+                return None;
+            }
+            out.push(*goal);
+        }
+    }
+    if !env.segment_free(before.x, before.y, goal.x, goal.y, spec.robot_radius_m) {
+        return None;
+    }
+    Some(out)
+}
+
+/// The first `max_len_m` of the shortest Dubins curve from `from` toward `toward` (all of it
+/// when shorter), excluding `from`, if every chord piece is collision free; `None` otherwise.
+/// The last pose is where the step ends, on the curve (`toward` itself when the curve was
+/// short enough): RRT's steering function, as OMPL's
+/// RRT interpolates its Dubins motion up to its range.
+pub fn dubins_steer(env: &Env, from: &Pose, toward: &Pose, max_len_m: f64, spec: &ShotSpec) -> Option<Vec<Pose>> {
+    let mut out = walk_dubins(env, from, toward, spec, max_len_m)?;
+    match out.last_mut() {
+        // Reached the end: the pose itself, not its rounding (as `dubins_shot` returns it).
+        Some(last) if distance(last, toward) < 1e-5 => *last = *toward,
+        Some(_) => {}
+        None => return None,
+    }
+    Some(out)
+}
+
+/// Walks the shortest Dubins curve from `from` to `to` for at most `max_len_m`, in chord
+/// pieces of `spec`, each checked with [`Env::segment_free`]; `None` at the first blocked
+/// piece (or when no Dubins word exists).
+fn walk_dubins(env: &Env, from: &Pose, to: &Pose, spec: &ShotSpec, max_len_m: f64) -> Option<Vec<Pose>> {
     let rho = spec.turning_radius_m;
-    let path = dubins_path(from, goal, rho)?;
+    let path = dubins_path(from, to, rho)?;
     let types = path.path_type.to_segment_types();
     let mut out = Vec::new();
     let mut seg_start = *from;
     let mut prev = *from;
+    let mut left = max_len_m;
     let r = spec.robot_radius_m;
     for (i, ty) in types.iter().enumerate() {
-        let len = path.segment_length(i);
+        let len = path.segment_length(i).min(left);
         if len <= 0.0 {
             continue;
         }
+        left -= len;
         let curvature = match ty {
             SegmentType::L => 1.0 / rho,
             SegmentType::R => -1.0 / rho,
@@ -60,23 +103,6 @@ pub fn dubins_shot(env: &Env, from: &Pose, goal: &Pose, spec: &ShotSpec) -> Opti
             prev = p;
         }
         seg_start = drive_arc(&seg_start, curvature, len);
-    }
-    // Replace the computed end (equal to the goal up to rounding) by the goal itself, and
-    // check the last piece as it will be returned.
-    let before = if out.len() >= 2 { out[out.len() - 2] } else { *from };
-    match out.last_mut() {
-        // Within 1e-5 m: the loop removal of `dubins_path` may move the end by 1e-6 * rho.
-        Some(last) if distance(last, goal) < 1e-5 => *last = *goal,
-        Some(_) => return None,
-        None => {
-            if distance(from, goal) > 1e-6 {
-                return None;
-            }
-            out.push(*goal);
-        }
-    }
-    if !env.segment_free(before.x, before.y, goal.x, goal.y, r) {
-        return None;
     }
     Some(out)
 }
@@ -160,6 +186,36 @@ mod tests {
         assert!(tail.iter().all(|(_, d)| *d == Direction::Reverse));
         let len: f64 = std::iter::once(from).chain(tail.iter().map(|t| t.0)).collect::<Vec<_>>().windows(2).map(|w| distance(&w[0], &w[1])).sum();
         assert!((len - 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_steer_stops_on_the_curve_after_its_step_or_at_a_near_target() {
+        let env = Env::new(Arc::new(OccupancyGrid::free(100, 100, 0.1, (0.0, 0.0)).unwrap()), false);
+        let from = Pose::new(2.0, 2.0, 0.0);
+        let far = Pose::new(8.0, 7.0, std::f64::consts::FRAC_PI_2);
+        let step = dubins_steer(&env, &from, &far, 2.0, &spec()).unwrap();
+        let len = |path: &[Pose]| std::iter::once(&from).chain(path).collect::<Vec<_>>().windows(2).map(|w| distance(w[0], w[1])).sum::<f64>();
+        // The chords of a 2 m arc-length walk: a hair under 2 m, never more.
+        assert!(len(&step) <= 2.0 + 1e-9 && len(&step) > 2.0 - 1e-3, "{}", len(&step));
+        let end = *step.last().unwrap();
+        assert!(distance(&end, &far) > 3.0);
+        // The same curve driven in full ends at the target pose itself.
+        let whole = dubins_steer(&env, &from, &far, 100.0, &spec()).unwrap();
+        assert_eq!(*whole.last().unwrap(), far);
+        assert_eq!(whole, dubins_shot(&env, &from, &far, &spec()).unwrap());
+    }
+
+    #[test]
+    fn a_steer_is_refused_only_when_its_own_step_is_blocked() {
+        let mut g = OccupancyGrid::free(100, 100, 0.1, (0.0, 0.0)).unwrap();
+        for cy in 0..100 {
+            g.set(50, cy, 100);
+        }
+        let env = Env::new(Arc::new(g), false);
+        let from = Pose::new(1.0, 5.0, 0.0);
+        let beyond = Pose::new(9.0, 5.0, 0.0);
+        assert!(dubins_steer(&env, &from, &beyond, 3.0, &spec()).is_some(), "3 m stops short of the wall");
+        assert!(dubins_steer(&env, &from, &beyond, 4.0, &spec()).is_none(), "4 m reaches it");
     }
 
     #[test]
