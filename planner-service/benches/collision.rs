@@ -7,7 +7,7 @@
 //! - `disc_free/band`: points whose clearance lies within one cell of the radius (the narrow
 //!   band, where the exact scan runs);
 //! - `segment_free/0.2m` (the path contract's longest step, `2*resolution`), `/1m`, `/4m`
-//!   (RRT's reach) from free points in random directions;
+//!   (RRT\*'s step) from free points in random directions;
 //! - `clearance/cap1m`: exact clearance capped at 1 m.
 //!
 //! Before timing, every disc query is checked against brute force (exact point-to-square

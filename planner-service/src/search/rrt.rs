@@ -12,8 +12,9 @@
 //! which bound the metric from below) drives that curve toward the sample for at most
 //! `step_m`, and the new node is where the step ends. Its defaults are OMPL's (range 0.2 x
 //! the maximum extent, goal bias 0.05), so that "our RRT" is the reference RRT on our maps:
-//! first paths of 95.5 / 84.3 m on the case-study maze / warehouse against OMPL RRT's
-//! 98.2 / 81.6 m (bench/ompl/README.md). It stops at the first path.
+//! first paths of 95.5 / 84.3 m on the case-study maze / warehouse (20 seeds,
+//! `examples/rrt_variants`) against OMPL RRT's 98.2 / 81.6 m (10 seeds, bench/ompl/README.md).
+//! It stops at the first path.
 //! [`Extension::CheapestOfK`] keeps the strengthened variant of earlier sessions (the
 //! cheapest of the k nearest as the parent of a full curve), reported beside it.
 //!
@@ -66,7 +67,8 @@ pub enum Extension {
     /// A strengthened RRT (the baseline of sessions 1-4): the sample, pulled to within
     /// `step_m` of its nearest node, is reached by a full Dubins curve from the cheapest
     /// (cost-to-come plus curve length) of the `k_nearest` neighbours: RRT\*'s choose-parent
-    /// step without its rewiring. Its first paths are 25-30% shorter than LaValle's.
+    /// step without its rewiring. Its first paths are 10-12% shorter than LaValle's with
+    /// OMPL's defaults on the case-study maps (`examples/rrt_variants`).
     CheapestOfK,
 }
 
@@ -143,6 +145,8 @@ impl Grower {
         for piece in pieces.into_iter().rev() {
             path.extend(piece);
         }
+        // A node steered onto the goal pose gets the trivial shot `[goal]`: one pose, not two.
+        path.dedup();
         path
     }
 
@@ -405,6 +409,7 @@ mod tests {
         check_path(env.grid(), &b.path, &contract(&p)).unwrap();
         // The detour over the wall's gap is at least 2 * sqrt(7^2 + 6^2) = 18.4 m.
         assert!(a.length_m > 18.0 && b.length_m > 18.0);
+        assert!(a.path.windows(2).chain(b.path.windows(2)).all(|w| w[0] != w[1]), "a pose repeated");
     }
 
     #[test]
