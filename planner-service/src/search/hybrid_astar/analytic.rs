@@ -54,15 +54,19 @@ pub fn dubins_shot(env: &Env, from: &Pose, goal: &Pose, spec: &ShotSpec) -> Opti
 /// The first `max_len_m` of the shortest Dubins curve from `from` toward `toward` (all of it
 /// when shorter), excluding `from`, if every chord piece is collision free; `None` otherwise.
 /// The last pose is where the step ends, on the curve (`toward` itself when the curve was
-/// short enough): RRT's steering function, as OMPL's
-/// RRT interpolates its Dubins motion up to its range.
+/// short enough): RRT's steering function, as OMPL's RRT interpolates its Dubins motion up
+/// to its range.
 pub fn dubins_steer(env: &Env, from: &Pose, toward: &Pose, max_len_m: f64, spec: &ShotSpec) -> Option<Vec<Pose>> {
     let mut out = walk_dubins(env, from, toward, spec, max_len_m)?;
-    match out.last_mut() {
-        // Reached the end: the pose itself, not its rounding (as `dubins_shot` returns it).
-        Some(last) if distance(last, toward) < 1e-5 => *last = *toward,
-        Some(_) => {}
-        None => return None,
+    let before = if out.len() >= 2 { out[out.len() - 2] } else { *from };
+    let last = out.last_mut()?;
+    if distance(last, toward) < 1e-5 {
+        // Reached the end: the pose itself, not its rounding (as `dubins_shot` returns it),
+        // with the last piece checked as returned.
+        *last = *toward;
+        if !env.segment_free(before.x, before.y, toward.x, toward.y, spec.robot_radius_m) {
+            return None;
+        }
     }
     Some(out)
 }
