@@ -31,24 +31,11 @@ pub fn dubins_shot(env: &Env, from: &Pose, goal: &Pose, spec: &ShotSpec) -> Opti
         return Some(vec![*goal]);
     }
     let mut out = walk_dubins(env, from, goal, spec, f64::INFINITY)?;
-    // Replace the computed end (equal to the goal up to rounding) by the goal itself, and
-    // check the last piece as it will be returned.
-    let before = if out.len() >= 2 { out[out.len() - 2] } else { *from };
-    match out.last_mut() {
-        // Within 1e-5 m: the loop removal of `dubins_path` may move the end by 1e-6 * rho.
-        Some(last) if distance(last, goal) < 1e-5 => *last = *goal,
-        Some(_) => return None,
-        None => {
-            if distance(from, goal) > 1e-6 {
-                return None;
-            }
-            out.push(*goal);
-        }
+    if out.is_empty() && distance(from, goal) <= 1e-6 {
+        // A heading change below rounding: the goal is one (checked) piece away.
+        out.push(*from);
     }
-    if !env.segment_free(before.x, before.y, goal.x, goal.y, spec.robot_radius_m) {
-        return None;
-    }
-    Some(out)
+    end_at(env, from, &mut out, goal, spec)?.then_some(out)
 }
 
 /// The first `max_len_m` of the shortest Dubins curve from `from` toward `toward` (all of it
@@ -58,17 +45,24 @@ pub fn dubins_shot(env: &Env, from: &Pose, goal: &Pose, spec: &ShotSpec) -> Opti
 /// to its range.
 pub fn dubins_steer(env: &Env, from: &Pose, toward: &Pose, max_len_m: f64, spec: &ShotSpec) -> Option<Vec<Pose>> {
     let mut out = walk_dubins(env, from, toward, spec, max_len_m)?;
-    let before = if out.len() >= 2 { out[out.len() - 2] } else { *from };
-    let last = out.last_mut()?;
-    if distance(last, toward) < 1e-5 {
-        // Reached the end: the pose itself, not its rounding (as `dubins_shot` returns it),
-        // with the last piece checked as returned.
-        *last = *toward;
-        if !env.segment_free(before.x, before.y, toward.x, toward.y, spec.robot_radius_m) {
-            return None;
-        }
+    if out.is_empty() {
+        return None;
     }
+    end_at(env, from, &mut out, toward, spec)?;
     Some(out)
+}
+
+/// Whether the walk `out` (from `from`) ended at `to`: if its last pose is within 1e-5 m of
+/// `to` (the loop removal of `dubins_path` may move the end by 1e-6 * rho), that pose becomes
+/// `to` itself and its piece is checked again as returned (`None` if now blocked).
+fn end_at(env: &Env, from: &Pose, out: &mut [Pose], to: &Pose, spec: &ShotSpec) -> Option<bool> {
+    let before = if out.len() >= 2 { out[out.len() - 2] } else { *from };
+    let Some(last) = out.last_mut() else { return Some(false) };
+    if distance(last, to) >= 1e-5 {
+        return Some(false);
+    }
+    *last = *to;
+    env.segment_free(before.x, before.y, to.x, to.y, spec.robot_radius_m).then_some(true)
 }
 
 /// Walks the shortest Dubins curve from `from` to `to` for at most `max_len_m`, in chord
