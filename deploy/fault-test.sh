@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The docker compose deployment, exercised with real containers (issue 7; docs/deploy.md):
+# The docker compose deployment, exercised with real containers (docs/deploy.md):
 #   A. cold `compose up` (router, planner, sim): the fleet run succeeds; time to the first plan
 #   B. the planner's process killed mid-run: every robot stands still within 1 s of the kill,
 #      the planner comes back by its restart policy and gets the map from the simulator's

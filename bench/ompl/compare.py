@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Side-by-side comparison with OMPL (issue 6, item 3).
+"""Side-by-side comparison with OMPL.
 
 Reads the worlds written by `cargo run --example export_worlds` (grid, start, goal, robot,
 our exact distance field, our planners' results) and runs OMPL's RRT, RRTstar, RRTConnect and
@@ -358,7 +358,7 @@ def summarise(world, check, ha_len, ha_time, results, reps, budgets, target_max)
         "ours_rrt_length_mean_m": mean(rrt_ok),
         "ours_rrt_time_mean_s": mean([r["time_s"] for r in ours["rrt"]["runs"] if r.get("ok")]),
     }
-    # The strengthened RRT of sessions 1-4 (cheapest of the k nearest as parent), if exported.
+    # The strengthened RRT (cheapest of the k nearest as parent), if exported.
     if "rrt_cheapest_of_k" in ours:
         ck = [r["length_m"] for r in ours["rrt_cheapest_of_k"]["runs"] if r.get("ok")]
         row["ours_rrt_cheapest_of_k_success"] = f"{len(ck)}/{len(ours['rrt_cheapest_of_k']['runs'])}"
@@ -400,7 +400,7 @@ def summarise(world, check, ha_len, ha_time, results, reps, budgets, target_max)
             row[f"ompl_{name}_time_mean_s"] = mean([x["time_s"] for x in xs if x["exact"]])
             row[f"ompl_{name}_invalid_paths"] = sum(
                 1 for x in xs if x["exact"] and (not x["path_check"] or x["dense_blocked_poses"]))
-    # The issue's figures.
+    # The headline ratios.
     star_short = row.get(f"ompl_RRTstar_{b_short:g}s_length_mean_m")
     # Over the runs that found a path in the short budget (a run without one counts as
     # infinitely long, i.e. ratio 0, and is only reported in the success count).

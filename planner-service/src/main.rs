@@ -2,6 +2,7 @@
 //! `plan` plans from files, `router` runs a plain zenoh router and `health` probes a
 //! deployment (see `planner-service --help`).
 use clap::{Parser, Subcommand};
+use planner_service::{health, plan, router, serve};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -14,120 +15,89 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Join a zenoh network and answer plan queries, watching every tracked plan.
-    Serve(planner_service::service::ServeArgs),
+    Serve(serve::ServeArgs),
     /// Plan from files and print one PlanResponse (or Error) JSON per line.
-    Plan(planner_service::cli::PlanArgs),
+    Plan(plan::PlanArgs),
     /// Run a zenoh router (no storages, no plugins) until Ctrl-C or SIGTERM.
-    Router(planner_service::service::router::RouterArgs),
+    Router(router::RouterArgs),
     /// Probe a deployment: exit 0 if a planner's liveliness token is seen (or, with
     /// --session-only, if a session opens), 1 if not, 2 on bad flags; prints one JSON line.
-    Health(planner_service::service::health::HealthArgs),
+    Health(health::HealthArgs),
+}
+
+/// Why a command ended badly, and the exit code it gets: 2 for flags or inputs that cannot be
+/// used, 1 for a failure while running.
+enum Failure {
+    Usage(String),
+    Run(String),
+}
+
+impl Failure {
+    fn exit(self, command: &str) -> ExitCode {
+        let (code, message) = match self {
+            Failure::Usage(m) => (2, m),
+            Failure::Run(m) => (1, m),
+        };
+        eprintln!("planner-service {command}: {message}");
+        ExitCode::from(code)
+    }
 }
 
 fn init_logging(default: &str) {
     // Logging from RUST_LOG, else `default`; colours only on a terminal (not in container logs).
     use std::io::IsTerminal;
     let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal())
-        .init();
+    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_ansi(std::io::stderr().is_terminal()).init();
 }
 
-fn runtime(what: &str) -> Result<tokio::runtime::Runtime, ExitCode> {
-    tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(|e| {
-        eprintln!("planner-service {what}: cannot start the async runtime: {e}");
-        ExitCode::from(1)
-    })
+fn runtime() -> Result<tokio::runtime::Runtime, Failure> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| Failure::Run(format!("cannot start the async runtime: {e}")))
 }
 
-fn main() -> ExitCode {
-    let cli = Cli::parse();
-    match cli.command {
+fn run(command: Command) -> Result<ExitCode, Failure> {
+    match command {
         Command::Plan(args) => {
             let stdout = std::io::stdout();
             let mut out = std::io::BufWriter::new(stdout.lock());
-            match planner_service::cli::run(&args, &mut out) {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("planner-service plan: {e}");
-                    ExitCode::from(2)
-                }
-            }
+            plan::run(&args, &mut out).map_err(|e| Failure::Usage(e.to_string()))?;
+            Ok(ExitCode::SUCCESS)
         }
         Command::Router(args) => {
             init_logging("info,zenoh=warn");
-            let config = match args.to_config() {
-                Ok(c) => c,
-                Err(e) => {
-                    eprintln!("planner-service router: {e}");
-                    return ExitCode::from(2);
-                }
-            };
-            let runtime = match runtime("router") {
-                Ok(r) => r,
-                Err(code) => return code,
-            };
-            let shutdown = planner_service::service::shutdown::signal();
-            match runtime.block_on(planner_service::service::router::run(config, shutdown)) {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("planner-service router: {e}");
-                    ExitCode::from(1)
-                }
-            }
+            let config = args.to_config().map_err(Failure::Usage)?;
+            let shutdown = nomopp_service::shutdown::signal();
+            runtime()?.block_on(nomopp_service::router::run(config, shutdown)).map_err(|e| Failure::Run(e.to_string()))?;
+            Ok(ExitCode::SUCCESS)
         }
         Command::Health(args) => {
             init_logging("error");
-            let probe = match args.probe() {
-                Ok(p) => p,
-                Err(e) => {
-                    eprintln!("planner-service health: {e}");
-                    return ExitCode::from(2);
-                }
-            };
-            let runtime = match runtime("health") {
-                Ok(r) => r,
-                Err(code) => return code,
-            };
-            let report = runtime.block_on(probe.run());
+            let probe = args.probe().map_err(Failure::Usage)?;
+            let report = runtime()?.block_on(probe.run());
             println!("{}", serde_json::to_string(&report).unwrap_or_else(|_| "{}".to_string()));
-            if report.ok {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::from(1)
-            }
+            Ok(if report.ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Command::Serve(args) => {
             // Logging from RUST_LOG (default: info for nomopp, warn for zenoh).
             init_logging("info,zenoh=warn");
-            let config = match args.zenoh.to_config() {
-                Ok(c) => c,
-                Err(e) => {
-                    eprintln!("planner-service serve: {e}");
-                    return ExitCode::from(2);
-                }
-            };
-            let settings = match args.settings() {
-                Ok(s) => s,
-                Err(e) => {
-                    eprintln!("planner-service serve: {e}");
-                    return ExitCode::from(2);
-                }
-            };
-            let runtime = match runtime("serve") {
-                Ok(r) => r,
-                Err(code) => return code,
-            };
-            let shutdown = planner_service::service::shutdown::signal();
-            match runtime.block_on(planner_service::service::run(config, settings, shutdown)) {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("planner-service serve: {e}");
-                    ExitCode::from(1)
-                }
-            }
+            let config = args.zenoh.to_config().map_err(|e| Failure::Usage(e.to_string()))?;
+            let settings = args.settings().map_err(Failure::Usage)?;
+            let shutdown = nomopp_service::shutdown::signal();
+            runtime()?.block_on(nomopp_service::run(config, settings, shutdown)).map_err(|e| Failure::Run(e.to_string()))?;
+            Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let name = match &cli.command {
+        Command::Serve(_) => "serve",
+        Command::Plan(_) => "plan",
+        Command::Router(_) => "router",
+        Command::Health(_) => "health",
+    };
+    run(cli.command).unwrap_or_else(|f| f.exit(name))
 }

@@ -1,13 +1,14 @@
-//! `planner-service plan`, run as the library function behind it ([`cli::run`]) writing
+//! `planner-service plan`, run as the library function behind it (`plan::run`) writing
 //! into a buffer: every query source, per-query errors on their own line, whole-command
 //! errors, and the `--scen` lengths against the benchmark's optimum.
-use planner_service::cli::{self, PlanArgs};
-use planner_service::geom::Pose;
-use planner_service::grid::load::load_map;
-use planner_service::path_check::{check_path, PathContract};
+use planner_service::plan::{self as cli, PlanArgs};
+use nomopp_planning::geom::Pose;
+use nomopp_planning::grid::load::load_map;
+use nomopp_planning::path_check::{check_path, PathContract};
 use nomopp_proto::msg::{PlanResponse, PlannerKind};
 use std::path::Path;
 
+#[path = "../../planning/tests/common/mod.rs"]
 mod common;
 use common::{benchmark_dir, repo};
 
@@ -22,16 +23,7 @@ fn run(args: &PlanArgs) -> Vec<serde_json::Value> {
 }
 
 fn contract(start: Pose, goal: Pose, r: f64, res: f64) -> PathContract {
-    PathContract {
-        start,
-        goal,
-        goal_tolerance_m: 1e-9,
-        goal_heading_tolerance_rad: None,
-        radius_m: r,
-        max_step_m: 2.0 * res,
-        max_curvature: None,
-        allow_unknown: false,
-    }
+    PathContract::grid(start, goal, r, res)
 }
 
 #[test]
@@ -54,7 +46,7 @@ fn start_goal_through_the_demo_door() {
     let grid = load_map(&map).unwrap();
     // The default radius is 0.3 m.
     check_path(&grid, &resp.path, &contract(start, goal, 0.3, grid.resolution())).unwrap();
-    assert!((planner_service::geom::path_length(&resp.path) - resp.length).abs() < 1e-9);
+    assert!((nomopp_planning::geom::path_length(&resp.path) - resp.length).abs() < 1e-9);
     // Through the door: some pose lies in the wall's column (x in [2, 2.25)).
     assert!(resp.path.iter().any(|p| p.x >= 2.0 && p.x < 2.25));
 }
@@ -131,7 +123,7 @@ fn scen_lengths_are_in_cells_and_optimal() {
         ..Default::default()
     };
     let lines = run(&args);
-    let rows = planner_service::grid::load::scen::load_scen(&scen).unwrap();
+    let rows = nomopp_planning::grid::load::scen::load_scen(&scen).unwrap();
     assert_eq!(lines.len(), rows.len());
     for (i, (l, r)) in lines.iter().zip(&rows).enumerate() {
         assert_eq!(l["plan_id"], format!("cli-{}", i + 1));

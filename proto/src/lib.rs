@@ -1,4 +1,4 @@
-//! The nomopp wire contract, v1 (see `docs/protocol.md` and `shared/PROTOCOL.md`).
+//! The nomopp wire contract, v1 (`docs/protocol.md` is its text).
 //!
 //! This crate knows nothing about planning. It owns what crosses the network:
 //!
@@ -9,15 +9,11 @@
 //! - [`error`]: [`ErrorCode`] and the wire [`Error`] body of every failed query.
 //! - [`validate`]: decoding with size limits, NaN/infinity refusal and angle wrapping, so
 //!   that nothing malformed gets past the boundary.
-//! - `cli` (feature `cli`): zenoh's example-program flags, flattened by both binaries.
 #![deny(missing_docs)]
 
 pub mod error;
 pub mod keys;
 pub mod msg;
 pub mod validate;
-
-#[cfg(feature = "cli")]
-pub mod cli;
 
 pub use error::{Error, ErrorCode};

@@ -14,7 +14,7 @@
 use crate::scenario::{Jitter, MapSpec, Motion, ObstacleSpec, PathAnchor, RobotSpec, Scenario, ScenarioError, ScenarioFile};
 use crate::truth::clearance;
 use nomopp_proto::msg::{PlannerKind, Point, Pose, RobotParams};
-use planner_service::grid::{generate, OccupancyGrid};
+use nomopp_planning::grid::{generate, OccupancyGrid};
 use std::f64::consts::{FRAC_PI_2, PI};
 
 /// The built-in names.

@@ -5,7 +5,7 @@ use crate::compare::{BaselineProtocol, CompareConfig};
 use crate::embedded::EmbeddedPlanner;
 use crate::{render, run_scenario, RunConfig, Scenario, SimOptions};
 use clap::{Args, Parser, Subcommand};
-use nomopp_proto::cli::CommonArgs;
+use nomopp_net::cli::CommonArgs;
 use nomopp_proto::keys;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -181,10 +181,10 @@ pub async fn run(args: RunArgs) -> anyhow::Result<bool> {
     let scenario = Arc::new(Scenario::load(&args.scenario)?);
     let mut zargs = args.zenoh.clone();
     let embedded = if args.embedded_planner {
-        let settings = planner_service::service::Settings {
+        let settings = nomopp_service::Settings {
             prefix: args.prefix.clone(),
             instance: format!("embedded-{}", std::process::id()),
-            replan: planner_service::replan::ReplanParams {
+            replan: nomopp_planning::replan::ReplanParams {
                 predict_patrols: !args.linear_prediction,
                 ..Default::default()
             },

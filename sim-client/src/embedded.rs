@@ -1,9 +1,9 @@
 //! `--embedded-planner`: the planner service in the same process, on a loopback port, so
 //! that one command runs everything (README's first command).
 //!
-//! The service runs [`planner_service::service::run`] as a task with multicast scouting off,
+//! The service runs [`nomopp_service::run`] as a task with multicast scouting off,
 //! listening on `tcp/127.0.0.1:{free port}`; the simulator's session connects to it.
-use planner_service::service::{self, ServiceError, Settings};
+use nomopp_service::{ServiceError, Settings};
 use std::time::Duration;
 use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
@@ -39,7 +39,7 @@ impl EmbeddedPlanner {
         set(&mut c, "scouting/multicast/enabled", "false")?;
         set(&mut c, "listen/endpoints", &format!(r#"["{endpoint}"]"#))?;
         let (tx, rx) = oneshot::channel::<()>();
-        let task = tokio::spawn(service::run(c, settings, async move {
+        let task = tokio::spawn(nomopp_service::run(c, settings, async move {
             let _ = rx.await;
         }));
         let deadline = tokio::time::Instant::now() + Duration::from_secs(20);

@@ -11,7 +11,7 @@
 //! where it is. The check knows nothing of moving obstacles: those are the planner's.
 use crate::truth::disc_hits_wall;
 use crate::vehicle::{Car, CarParams, Follower, Mode};
-use planner_service::grid::OccupancyGrid;
+use nomopp_planning::grid::OccupancyGrid;
 
 /// Simulated seconds of the look-ahead drive.
 pub const LOOKAHEAD_S: f64 = 3.0;

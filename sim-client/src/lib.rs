@@ -1,6 +1,6 @@
 //! sim-client: the nomopp simulator. It plays a world of car-like robots and disc obstacles
 //! in simulated time and talks to the planner service only over zenoh, with the contract's
-//! keys and messages (`shared/PROTOCOL.md`): it publishes the map, obstacle updates and robot
+//! keys and messages (docs/protocol.md): it publishes the map, obstacle updates and robot
 //! states, asks for plans and applies the Replans the service pushes, checks collisions
 //! itself, and reports the figures of the paper's Tables I-II.
 //!

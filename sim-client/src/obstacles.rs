@@ -7,7 +7,7 @@
 use crate::scenario::{Motion, ObstacleSpec, PathAnchor};
 use crate::truth::clearance;
 use nomopp_proto::msg::{Obstacle, Pose};
-use planner_service::grid::OccupancyGrid;
+use nomopp_planning::grid::OccupancyGrid;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

@@ -5,7 +5,7 @@
 //!
 //! Colours follow the paper's Figs. 5-6: stationary obstacles purple, moving ones green.
 use crate::sim::RunTrace;
-use planner_service::grid::OccupancyGrid;
+use nomopp_planning::grid::OccupancyGrid;
 use std::fmt::Write;
 use std::path::Path;
 

@@ -6,7 +6,7 @@
 //! checked, so the world loop never meets a bad value. Built-in scenarios (`complex-maze`,
 //! `warehouse-pickup`, `fleet`, `demo`) are made in code by [`crate::builtin`].
 use nomopp_proto::msg::{PlannerKind, Point, Pose, RobotParams};
-use planner_service::grid::{generate, load, OccupancyGrid};
+use nomopp_planning::grid::{generate, load, OccupancyGrid};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -50,7 +50,7 @@ pub enum ScenarioError {
         scenario: String,
         /// The loader's error.
         #[source]
-        source: planner_service::grid::GridError,
+        source: nomopp_planning::grid::GridError,
     },
 }
 

@@ -4,7 +4,7 @@
 //! it checks): it reads the grid's cells directly and measures the exact distance from the
 //! disc's centre to each blocked cell's square. Anything outside the map counts as wall.
 //! Unknown cells (-1) count as wall too, as the contract says.
-use planner_service::grid::OccupancyGrid;
+use nomopp_planning::grid::OccupancyGrid;
 
 /// Contacts closer than this are not counted (rounding), metres.
 pub const EPS_M: f64 = 1e-9;

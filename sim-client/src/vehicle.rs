@@ -16,7 +16,7 @@
 //! `2 * y_local / d^2`), which cuts corners by a few centimetres and so touches walls on
 //! plans that pass them closer than that. Speed slows to stop at the path's end.
 use nomopp_proto::msg::{Pose, Replan, ReplanAction};
-use planner_service::predict::cumulative_arc;
+use nomopp_planning::predict::cumulative_arc;
 
 /// Curvature reserve of the car over the planner's minimum turning radius.
 pub const STEERING_RESERVE: f64 = 1.05;

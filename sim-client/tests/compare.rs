@@ -3,7 +3,7 @@
 //! baselines; checks that the files have the right rows and that every summary figure is
 //! the one its iterations give.
 use nomopp_proto::msg::Point;
-use planner_service::grid::OccupancyGrid;
+use nomopp_planning::grid::OccupancyGrid;
 use sim_client::compare::output::{self, ITERATION_COLUMNS, SUMMARY_COLUMNS};
 use sim_client::compare::summary::{mean, percentile, std_dev};
 use sim_client::compare::{self, BaselineProtocol, CompareConfig, Method};

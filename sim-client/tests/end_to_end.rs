@@ -1,8 +1,8 @@
 //! End to end: a real planner service in-process on loopback (multicast scouting off, free
 //! ports, a timeout on every await) and the simulator's library API against it.
 use nomopp_proto::msg::Point;
-use planner_service::grid::OccupancyGrid;
-use planner_service::service::{self, Settings};
+use nomopp_planning::grid::OccupancyGrid;
+use nomopp_service::{Settings};
 use sim_client::scenario::{Jitter, MapSpec, Motion, ObstacleSpec, PoseSpec, RobotSpec, ScenarioFile};
 use sim_client::{run_scenario, RunConfig, Scenario, SimOptions};
 use std::future::IntoFuture;
@@ -42,7 +42,7 @@ fn config(listen: Option<u16>, connect: &[u16]) -> zenoh::Config {
 
 struct Planner {
     stop: Option<oneshot::Sender<()>>,
-    task: tokio::task::JoinHandle<Result<(), service::ServiceError>>,
+    task: tokio::task::JoinHandle<Result<(), nomopp_service::ServiceError>>,
 }
 
 impl Planner {
@@ -56,7 +56,7 @@ impl Planner {
             ..Settings::default()
         };
         let (tx, rx) = oneshot::channel::<()>();
-        let task = tokio::spawn(service::run(config(Some(port), connect), settings, async move {
+        let task = tokio::spawn(nomopp_service::run(config(Some(port), connect), settings, async move {
             let _ = rx.await;
         }));
         Planner { stop: Some(tx), task }

@@ -5,7 +5,7 @@
 //! service fails a test instead of hanging it.
 use nomopp_proto::msg::{Map, PlanResponse, PlanResponseExt, Point, Pose};
 use nomopp_proto::{keys, Error};
-use planner_service::service::{self, ServiceError, Settings, World};
+use nomopp_service::{ServiceError, Settings, World};
 use std::future::IntoFuture;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
@@ -132,7 +132,7 @@ impl Harness {
     pub async fn start_with(settings: Settings, config: zenoh::Config, port: u16) -> Harness {
         let world = Arc::new(World::new(settings.limits));
         let (tx, rx) = oneshot::channel::<()>();
-        let task = tokio::spawn(service::run_with_world(config, settings.clone(), world.clone(), async move {
+        let task = tokio::spawn(nomopp_service::run_with_world(config, settings.clone(), world.clone(), async move {
             let _ = rx.await;
         }));
         let client = open(connect_config(&[port])).await;

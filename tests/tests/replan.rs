@@ -5,8 +5,9 @@
 use nomopp_e2e::*;
 use nomopp_proto::keys;
 use nomopp_proto::msg::{Map, Obstacle, PlanResponse, Pose, Replan, ReplanAction, RobotState};
-use planner_service::grid::OccupancyGrid;
-use planner_service::path_check::{check_path, PathContract};
+use nomopp_planning::grid::OccupancyGrid;
+use nomopp_planning::path_check::{check_path, PathContract};
+use nomopp_planning::search::RobotModel;
 use std::time::Duration;
 use zenoh::bytes::Encoding;
 use zenoh::handlers::FifoChannelHandler;
@@ -76,16 +77,8 @@ fn min_gap(path: &[Pose], speed: f64, t0: f64, o: &Obstacle, t_end: f64) -> f64 
 
 fn check_on(map: &Map, path: &[Pose], start: Pose, goal: Pose) {
     let grid = OccupancyGrid::from_map(map).unwrap();
-    let c = PathContract {
-        start,
-        goal,
-        goal_tolerance_m: 1e-6,
-        goal_heading_tolerance_rad: Some(1e-6),
-        radius_m: R,
-        max_step_m: 2.0 * map.resolution,
-        max_curvature: Some(1.0),
-        allow_unknown: false,
-    };
+    let robot = RobotModel { radius_m: R, min_turning_radius_m: 1.0 };
+    let c = PathContract::car(start, goal, &robot, map.resolution);
     check_path(&grid, path, &c).unwrap_or_else(|e| panic!("replanned path breaks the contract: {e}"));
 }
 

@@ -8,9 +8,10 @@
 use nomopp_e2e::*;
 use nomopp_proto::msg::{Direction, Map, PlanResponse};
 use nomopp_proto::{keys, Error, ErrorCode};
-use planner_service::grid::OccupancyGrid;
-use planner_service::path_check::{check_path, check_path_with_directions, PathContract};
-use planner_service::service::MapPublisher;
+use nomopp_planning::grid::OccupancyGrid;
+use nomopp_planning::path_check::{check_path, check_path_with_directions, PathContract};
+use nomopp_planning::search::RobotModel;
+use nomopp_net::MapPublisher;
 use serde_json::json;
 use std::time::Duration;
 use zenoh::bytes::Encoding;
@@ -22,16 +23,7 @@ fn grid(map: &Map) -> OccupancyGrid {
 
 /// The contract of a grid A* path (headings along travel, goal within one cell).
 fn astar_contract(map: &Map, start: (f64, f64, f64), goal: (f64, f64, f64), radius: f64) -> PathContract {
-    PathContract {
-        start: pose(start),
-        goal: pose(goal),
-        goal_tolerance_m: map.resolution,
-        goal_heading_tolerance_rad: None,
-        radius_m: radius,
-        max_step_m: 2.0 * map.resolution,
-        max_curvature: None,
-        allow_unknown: false,
-    }
+    PathContract::grid(pose(start), pose(goal), radius, map.resolution).with_goal_tolerance(map.resolution, None)
 }
 
 fn check_astar(map: &Map, resp: &PlanResponse, start: (f64, f64, f64), goal: (f64, f64, f64)) -> Result<(), String> {
@@ -100,12 +92,8 @@ async fn plan_round_trip_returns_a_valid_tracked_path() {
     req.as_object_mut().unwrap().remove("planner");
     let hy = h.plan("r3", &req).await.expect("hybrid_astar plan");
     assert_eq!(hy.planner, "hybrid_astar");
-    let c = PathContract {
-        goal_tolerance_m: 0.5,
-        goal_heading_tolerance_rad: Some(0.35),
-        max_curvature: Some(1.0),
-        ..astar_contract(&map, (1.0, 1.0, 0.0), (9.0, 9.0, 0.0), 0.3)
-    };
+    let c = PathContract::car(pose((1.0, 1.0, 0.0)), pose((9.0, 9.0, 0.0)), &RobotModel::default(), map.resolution)
+        .with_goal_tolerance(0.5, Some(0.35));
     check_path(&grid(&map), &hy.path, &c).unwrap();
     h.stop().await.unwrap();
 }
@@ -135,12 +123,7 @@ async fn reverse_driving_is_planned_over_the_wire_when_asked() {
     req["reverse"] = json!({"enabled": true});
     let resp = h.plan_ext("r1", &req).await.expect("a reverse plan");
     let dirs = resp.directions.as_ref().expect("the path drives backward, so directions are sent");
-    let c = PathContract {
-        goal_tolerance_m: 1e-6,
-        goal_heading_tolerance_rad: Some(1e-6),
-        max_curvature: Some(1.0),
-        ..astar_contract(&map, s, g, 0.3)
-    };
+    let c = PathContract::car(pose(s), pose(g), &RobotModel::default(), map.resolution);
     check_path_with_directions(&grid(&map), &resp.base.path, Some(dirs), &c).unwrap();
     for (p, d) in resp.base.path.iter().zip(dirs) {
         if p.x > 9.5 {

@@ -2,8 +2,9 @@
 //! in deploy/'s `shards` profile: each holds and answers only its own maps, a map nobody
 //! serves gets no reply, and `planner-service health` sees each shard's token.
 use nomopp_e2e::*;
-use planner_service::service::health::HealthArgs;
-use planner_service::service::{self, MapPublisher, World};
+use nomopp_service::health::Probe;
+use nomopp_net::MapPublisher;
+use nomopp_service::World;
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::oneshot;
@@ -41,18 +42,14 @@ async fn all_replies(session: &zenoh::Session, prefix: &str, robot: &str, body: 
 }
 
 async fn health(port: u16, prefix: &str, instance: &str) -> bool {
-    let args = HealthArgs {
-        zenoh: nomopp_proto::cli::CommonArgs {
-            connect: vec![format!("tcp/127.0.0.1:{port}")],
-            no_multicast_scouting: true,
-            ..Default::default()
-        },
-        prefix: prefix.to_string(),
-        instance: Some(instance.to_string()),
-        session_only: false,
-        timeout_s: 5.0,
+    let args = nomopp_net::cli::CommonArgs {
+        mode: Some("client".into()),
+        connect: vec![format!("tcp/127.0.0.1:{port}")],
+        no_multicast_scouting: true,
+        ..Default::default()
     };
-    within("health probe", args.probe().unwrap().run()).await.ok
+    let probe = Probe::planner(args.to_config().unwrap(), prefix, Some(instance), std::time::Duration::from_secs(5)).unwrap();
+    within("health probe", probe.run()).await.ok
 }
 
 async fn put_state(client: &zenoh::Session, prefix: &str, robot: &str, map_id: &str) {
@@ -78,7 +75,7 @@ async fn two_shards_answer_only_their_own_maps() {
     rc.insert_json5("listen/endpoints", &format!(r#"["tcp/127.0.0.1:{port}"]"#)).unwrap();
     rc.insert_json5("scouting/multicast/enabled", "false").unwrap();
     let (router_stop, router_rx) = oneshot::channel::<()>();
-    let router = tokio::spawn(service::router::run(rc, async move {
+    let router = tokio::spawn(nomopp_service::router::run(rc, async move {
         let _ = router_rx.await;
     }));
 
@@ -92,10 +89,10 @@ async fn two_shards_answer_only_their_own_maps() {
 
     let mut shards = Vec::new();
     for (name, id) in [("shard-a", "map-a"), ("shard-b", "map-b")] {
-        let s = service::Settings { instance: name.into(), maps: Some(vec![id.into()]), ..base.clone() };
+        let s = nomopp_service::Settings { instance: name.into(), maps: Some(vec![id.into()]), ..base.clone() };
         let world = Arc::new(World::new(s.limits));
         let (tx, rx) = oneshot::channel::<()>();
-        let task = tokio::spawn(service::run_with_world(client_config(port), s.clone(), world.clone(), async move {
+        let task = tokio::spawn(nomopp_service::run_with_world(client_config(port), s.clone(), world.clone(), async move {
             let _ = rx.await;
         }));
         wait_alive(&client, &prefix, name).await;

@@ -1,19 +1,19 @@
 //! One global-plan baseline attempt (protocol `global`): the service's own RRT or RRT\*
-//! (`planner_service::search::rrt`, the parameters `planner: "rrt"` / `"rrt_star"` get,
+//! (`nomopp_planning::search::rrt`, the parameters `planner: "rrt"` / `"rrt_star"` get,
 //! except RRT\*'s sample cap: by default lifted, so that RRT\* improves until the time limit,
 //! as an anytime planner given the same budget as a plan request) with the iteration's seed,
 //! from the iteration's start to the goal on the scenario's static map, timed around `plan`
 //! exactly as the service times `planning_time_s`.
 //!
 //! A returned path counts as a success only if it also passes
-//! [`planner_service::path_check::check_path`] (independent geometry) at the radius it was
+//! [`nomopp_planning::path_check::check_path`] (independent geometry) at the radius it was
 //! planned for: start and goal poses, steps of at most `2*resolution`, the disc off every
 //! blocked cell, curvature within `1/min_turning_radius`.
 use super::{Iteration, Method};
 use nomopp_proto::msg::Pose;
-use planner_service::path_check::{check_path, PathContract};
-use planner_service::search::rrt::{Rrt, RrtParams, RrtStar};
-use planner_service::{Budget, Env, Planner, Problem, RobotModel};
+use nomopp_planning::path_check::{check_path, PathContract};
+use nomopp_planning::search::rrt::{Rrt, RrtParams, RrtStar};
+use nomopp_planning::{Budget, Env, Planner, Problem, RobotModel};
 use std::time::Instant;
 
 /// What one attempt needs.
@@ -93,14 +93,8 @@ pub fn attempt(job: &Job) -> Iteration {
             it.path_length_m = sol.length_m;
             it.global_path_length_m = sol.length_m;
             let contract = PathContract {
-                start: job.start,
-                goal: job.goal,
-                goal_tolerance_m: 1e-3,
-                goal_heading_tolerance_rad: Some(1e-3),
-                radius_m: job.robot.radius_m,
                 max_step_m: 2.0 * job.env.grid().resolution() + 1e-9,
-                max_curvature: Some(1.0 / job.robot.min_turning_radius_m),
-                allow_unknown: false,
+                ..PathContract::car(job.start, job.goal, &job.robot, job.env.grid().resolution()).with_goal_tolerance(1e-3, Some(1e-3))
             };
             match check_path(job.env.grid(), &sol.path, &contract) {
                 Ok(()) => it.success = true,
@@ -115,7 +109,7 @@ pub fn attempt(job: &Job) -> Iteration {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use planner_service::grid::OccupancyGrid;
+    use nomopp_planning::grid::OccupancyGrid;
     use std::sync::Arc;
 
     fn job(method: Method, goal_x: f64) -> Job {

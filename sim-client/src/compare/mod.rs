@@ -253,7 +253,7 @@ async fn simulate(
     bar: &indicatif::ProgressBar,
 ) -> Result<Vec<Iteration>, CompareError> {
     let scenario = Arc::new(with_planner(scenario, method));
-    let settings = planner_service::service::Settings {
+    let settings = nomopp_service::Settings {
         prefix: cfg.sim.prefix.clone(),
         instance: format!("compare-{}-{}", std::process::id(), method.id()),
         ..Default::default()
@@ -325,9 +325,9 @@ pub async fn run(scenarios: &[Arc<Scenario>], cfg: &CompareConfig) -> Result<Com
             }
             BaselineProtocol::Global => {
                 let starts: Vec<(u32, u64, Pose)> = iterations.iter().map(|it| (it.iteration, it.seed, it.start)).collect();
-                let env = planner_service::Env::new(s.grid.clone(), false);
+                let env = nomopp_planning::Env::new(s.grid.clone(), false);
                 let spec = &s.spec.robots[0];
-                let robot = planner_service::RobotModel {
+                let robot = nomopp_planning::RobotModel {
                     radius_m: spec.robot.radius_m() + cfg.sim.plan_margin_m.max(0.0),
                     min_turning_radius_m: spec.robot.min_turning_radius_m(),
                 };

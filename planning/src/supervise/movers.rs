@@ -1,0 +1,132 @@
+//! What a watched robot must keep clear of: the obstacles on its map (patrolling ones
+//! predicted on their beat, [`crate::patrol`]) and the other tracked robots it yields to,
+//! predicted along their own plans. Fleet priority is by robot id: the greater id yields.
+use super::view::WorldView;
+use super::watch::{Hold, Watch};
+use super::Tracker;
+use crate::patrol::{PatrolTrack, Sample};
+use crate::predict::{project_onto_measured, Trajectory};
+use crate::replan::Mover;
+use nomopp_proto::msg::Obstacle;
+
+/// What changed, when a single mover did.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Focus<'a> {
+    /// This obstacle of the robot's map.
+    Obstacle(&'a str),
+    /// This robot, which the examined one yields to.
+    Robot(&'a str),
+}
+
+/// Whether `robot` yields to `other` (the greater id yields, so the outcome does not depend
+/// on message order).
+pub fn yields_to(robot: &str, other: &str) -> bool {
+    robot > other
+}
+
+impl Tracker {
+    /// Adds an obstacle's update to its track (or drops the track with the obstacle).
+    pub(crate) fn observe_obstacle(&mut self, world: &dyn WorldView, map_id: &str, oid: &str) {
+        let Some(o) = world.obstacle(map_id, oid) else {
+            if let Some(tracks) = self.patrols.get_mut(map_id) {
+                tracks.remove(oid);
+                if tracks.is_empty() {
+                    self.patrols.remove(map_id);
+                }
+            }
+            return;
+        };
+        let sample = Sample { stamp: o.stamp, x: o.x, y: o.y, vx: o.vx, vy: o.vy };
+        let tracks = self.patrols.entry(map_id.to_string()).or_default();
+        match tracks.get_mut(oid) {
+            Some(t) => t.observe(sample),
+            None => {
+                tracks.insert(oid.to_string(), PatrolTrack::new(sample));
+            }
+        }
+    }
+
+    /// Drops the tracks of obstacles the world no longer holds on `map_id`.
+    pub(crate) fn forget_gone_obstacles(&mut self, world: &dyn WorldView, map_id: &str) {
+        if let Some(tracks) = self.patrols.get_mut(map_id) {
+            tracks.retain(|oid, _| world.obstacle(map_id, oid).is_some());
+        }
+        self.patrols.retain(|_, tracks| !tracks.is_empty());
+    }
+
+    /// An obstacle predicted until `until`: bouncing on its beat if its track shows it
+    /// patrols one and the track is up to date, else the contract's straight line.
+    pub(crate) fn obstacle_trajectory(&self, map_id: &str, oid: &str, o: &Obstacle, until: f64) -> Trajectory {
+        match self.patrols.get(map_id).and_then(|t| t.get(oid)) {
+            Some(t) if self.params.predict_patrols && t.last_stamp() == o.stamp => t.trajectory(o.radius, until),
+            _ => Trajectory::linear(o.x, o.y, o.vx, o.vy, o.stamp, o.radius),
+        }
+    }
+
+    /// The movers robot `id` must keep clear of until world time `until`: obstacles on its
+    /// map, and the tracked robots it yields to, predicted along their plans. With a `focus`,
+    /// only that one mover.
+    pub(crate) fn movers_for(&self, world: &dyn WorldView, id: &str, map_id: &str, until: f64, focus: Option<Focus<'_>>) -> Vec<Mover> {
+        let obstacles = match focus {
+            Some(Focus::Obstacle(f)) => world.obstacle(map_id, f).map(|o| vec![(f.to_string(), o)]).unwrap_or_default(),
+            Some(Focus::Robot(_)) => Vec::new(),
+            None => world.obstacles(map_id),
+        };
+        let mut movers: Vec<Mover> = obstacles
+            .into_iter()
+            .map(|(oid, o)| Mover { trajectory: self.obstacle_trajectory(map_id, &oid, &o, until), id: oid, needs_sensing: true })
+            .collect();
+        let others = match focus {
+            Some(Focus::Obstacle(_)) => Vec::new(),
+            Some(Focus::Robot(f)) => world.tracked_plan(f).into_iter().collect(),
+            None => world.tracked_plans(),
+        };
+        for plan in others {
+            let other = &plan.robot_id;
+            if other.as_str() == id || plan.map_id != map_id {
+                continue;
+            }
+            if yields_to(other, id) {
+                // A robot that yields to this one keeps out of its way and is not predicted
+                // while it drives. One that holds still (waiting, or stopped for want of
+                // anything better) stands where it is until told otherwise: an obstacle, or
+                // the robot with priority drives into it (one following it down an aisle
+                // did, in the fleet scenario).
+                let holding = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id && !matches!(w.hold, Hold::None));
+                if let (Some(w), Some(st)) = (holding, world.robot_state(other)) {
+                    movers.push(Mover {
+                        id: other.clone(),
+                        trajectory: Trajectory::stationary(st.pose.x, st.pose.y, w.robot.radius_m),
+                        needs_sensing: false,
+                    });
+                }
+                continue;
+            }
+            if matches!(focus, Some(Focus::Robot(f)) if f != other) {
+                continue;
+            }
+            let Some(st) = world.robot_state(other) else { continue };
+            // The other robot's current revision if we watch it, else the plan it was given.
+            let fallback;
+            let w = match self.watches.get(other).filter(|w| w.plan_id == plan.plan_id) {
+                Some(w) => w,
+                None => {
+                    fallback = Watch::of(&plan);
+                    &fallback
+                }
+            };
+            let speed = match w.hold {
+                Hold::None if st.speed > 0.05 => st.speed,
+                Hold::None => w.cruise_speed_mps,
+                _ => 0.0,
+            };
+            let (s0, _, _) = project_onto_measured(&w.path, &w.arc, st.pose.x, st.pose.y, w.progress_index);
+            movers.push(Mover {
+                id: other.clone(),
+                trajectory: Trajectory::along_measured_until(&w.path, &w.arc, s0, st.stamp, speed, w.robot.radius_m, until),
+                needs_sensing: false,
+            });
+        }
+        movers
+    }
+}

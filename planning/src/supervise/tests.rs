@@ -1,0 +1,306 @@
+//! The tracker on a hand-built world, driven by a manual clock: every decision here is
+//! deterministic. Each outcome is judged by stepping geometry in the test, not by the
+//! tracker's own prediction.
+use super::*;
+use crate::grid::OccupancyGrid;
+use nomopp_proto::msg::{Obstacle, PlannerKind, RobotParams, RobotState};
+use std::collections::BTreeMap;
+use std::sync::Mutex;
+
+/// A world held in plain maps: what the service's world holds, without the service.
+#[derive(Default)]
+struct TestWorld {
+    maps: Mutex<BTreeMap<String, Arc<MapVersion>>>,
+    obstacles: Mutex<BTreeMap<(String, String), Obstacle>>,
+    robots: Mutex<BTreeMap<String, RobotState>>,
+    tracked: Mutex<BTreeMap<String, TrackedPlan>>,
+}
+
+impl TestWorld {
+    fn put_map(&self, id: &str, grid: OccupancyGrid) {
+        let mut maps = self.maps.lock().unwrap();
+        let version = maps.len() as u64 + 1;
+        maps.insert(id.into(), Arc::new(MapVersion::build(id.into(), version, grid)));
+    }
+    fn map_version(&self, id: &str) -> Option<u64> {
+        self.maps.lock().unwrap().get(id).map(|m| m.version)
+    }
+    fn put_obstacle(&self, map_id: &str, id: &str, o: Obstacle) {
+        self.obstacles.lock().unwrap().insert((map_id.into(), id.into()), o);
+    }
+    fn remove_obstacle(&self, map_id: &str, id: &str) {
+        self.obstacles.lock().unwrap().remove(&(map_id.to_string(), id.to_string()));
+    }
+    fn put_robot_state(&self, id: &str, st: RobotState) {
+        self.robots.lock().unwrap().insert(id.into(), st);
+    }
+    fn track(&self, plan: TrackedPlan) {
+        self.tracked.lock().unwrap().insert(plan.robot_id.clone(), plan);
+    }
+}
+
+impl WorldView for TestWorld {
+    fn robot_state(&self, robot_id: &str) -> Option<RobotState> {
+        self.robots.lock().unwrap().get(robot_id).cloned()
+    }
+    fn tracked_plan(&self, robot_id: &str) -> Option<TrackedPlan> {
+        self.tracked.lock().unwrap().get(robot_id).cloned()
+    }
+    fn tracked_plans(&self) -> Vec<TrackedPlan> {
+        self.tracked.lock().unwrap().values().cloned().collect()
+    }
+    fn tracked_robots_on(&self, map_id: &str) -> Vec<String> {
+        self.tracked.lock().unwrap().values().filter(|p| p.map_id == map_id).map(|p| p.robot_id.clone()).collect()
+    }
+    fn obstacle(&self, map_id: &str, obstacle_id: &str) -> Option<Obstacle> {
+        self.obstacles.lock().unwrap().get(&(map_id.to_string(), obstacle_id.to_string())).copied()
+    }
+    fn obstacles(&self, map_id: &str) -> Vec<(String, Obstacle)> {
+        self.obstacles.lock().unwrap().iter().filter(|((m, _), _)| m == map_id).map(|((_, o), v)| (o.clone(), *v)).collect()
+    }
+    fn map(&self, map_id: &str) -> Option<Arc<MapVersion>> {
+        self.maps.lock().unwrap().get(map_id).cloned()
+    }
+}
+
+/// A tracker on a manual clock that stands still (decisions take no service time).
+fn tracker(params: ReplanParams) -> Tracker {
+    Tracker::new(params, Arc::new(ManualClock::at(0.0)))
+}
+
+
+/// Tracks `path` as plan `plan_id` of `robot_id` on the current version of `map_id`.
+fn track(world: &TestWorld, robot_id: &str, plan_id: &str, map_id: &str, path: &[Pose]) {
+    world.track(TrackedPlan {
+            plan_id: plan_id.into(),
+            robot_id: robot_id.into(),
+            map_id: map_id.into(),
+            map_version: world.map_version(map_id).unwrap(),
+            planner: PlannerKind::HybridAstar,
+            path: Arc::new(path.to_vec()),
+            robot: RobotParams::default(),
+            allow_unknown: false,
+            stamp: None,
+        });
+}
+
+fn world_with_robot(path: &[Pose]) -> TestWorld {
+    let world = TestWorld::default();
+    world.put_map("floor", OccupancyGrid::free(300, 120, 0.1, (0.0, 0.0)).unwrap());
+    track(&world, "r1", "p1", "floor", path);
+    world
+}
+
+fn state(x: f64, stamp: f64) -> RobotState {
+    RobotState { map_id: "floor".into(), pose: Pose::new(x, 6.0, 0.0), speed: 1.0, stamp, plan_id: Some("p1".into()) }
+}
+
+fn straight() -> Vec<Pose> {
+    (0..=250).map(|i| Pose::new(2.0 + i as f64 * 0.1, 6.0, 0.0)).collect()
+}
+
+#[test]
+fn nothing_is_pushed_while_nothing_threatens() {
+    let path = straight();
+    let world = world_with_robot(&path);
+    let mut t = tracker(ReplanParams::default());
+    world.put_robot_state("r1", state(2.0, 0.0));
+    assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+    let far = Obstacle { x: 10.0, y: 10.0, radius: 0.3, vx: 1.0, vy: 0.0, stamp: 0.0 };
+    world.put_obstacle("floor", "o1", far);
+    assert!(t.handle(&world, &Trigger::Obstacle("floor".into(), "o1".into())).is_empty());
+}
+
+/// A guard patrolling y in [4.8, 7.2] on x = 12 at 0.4 m/s, across the path; at t = 0 it
+/// is at y = 7.1 heading away from the path, about to turn back.
+fn guard(t: f64) -> Obstacle {
+    let u = (t + 5.75).rem_euclid(12.0);
+    let (y, vy) = if u < 6.0 { (4.8 + 0.4 * u, 0.4) } else { (7.2 - 0.4 * (u - 6.0), -0.4) };
+    Obstacle { x: 12.0, y, radius: 0.3, vx: 0.0, vy, stamp: t }
+}
+
+/// The robot's replies after watching the guard for 20 s and then reporting at x = 2.
+fn decide_against_the_guard(params: ReplanParams) -> Vec<Replan> {
+    let path = straight();
+    let world = world_with_robot(&path);
+    let mut t = tracker(params);
+    for k in -200..=0 {
+        world.put_obstacle("floor", "guard", guard(k as f64 * 0.1));
+        assert!(t.handle(&world, &Trigger::Obstacle("floor".into(), "guard".into())).is_empty());
+    }
+    world.put_robot_state("r1", state(2.0, 0.0));
+    t.handle(&world, &Trigger::RobotState("r1".into()))
+}
+
+#[test]
+fn a_patrolling_guard_is_expected_back() {
+    // On its straight line the guard is leaving the path: nothing to do.
+    let linear = decide_against_the_guard(ReplanParams { predict_patrols: false, ..ReplanParams::default() });
+    assert!(linear.is_empty(), "{linear:?}");
+    // It turns back and crosses the path again about when the robot gets there (x = 12
+    // at t = 10, the guard at y = 6 at t = 9.25).
+    let out = decide_against_the_guard(ReplanParams::default());
+    assert_eq!(out.len(), 1, "{out:?}");
+    let r = &out[0];
+    assert_eq!(r.reason.obstacle_id.as_deref(), Some("guard"));
+    // Judged against the guard's true motion, stepped every 10 ms: the robot driving the
+    // pushed path at 1 m/s (after standing for the wait, if it is one) keeps clear.
+    let wait = if r.action == ReplanAction::Wait { r.wait_s.unwrap_or(0.0) } else { 0.0 };
+    assert!(r.action != ReplanAction::Stop);
+    let total = crate::geom::path_length(&r.path);
+    let mut closest = f64::INFINITY;
+    for k in 0..2000 {
+        let t = k as f64 * 0.01;
+        let (x, y, _) = crate::predict::point_at_arc_length(&r.path, (t - wait).clamp(0.0, total));
+        let g = guard(t);
+        closest = closest.min((x - g.x).hypot(y - g.y) - 0.3 - g.radius);
+    }
+    assert!(closest > 0.0, "the robot meets the guard: {closest:.3} m ({:?})", r.action);
+}
+
+#[test]
+fn a_box_dropped_on_the_path_is_one_follow_then_quiet() {
+    let path = straight();
+    let world = world_with_robot(&path);
+    let mut t = tracker(ReplanParams::default());
+    world.put_robot_state("r1", state(2.0, 0.0));
+    world.put_obstacle("floor", "box", Obstacle { x: 9.0, y: 6.0, radius: 0.5, vx: 0.0, vy: 0.0, stamp: 0.0 });
+    let out = t.handle(&world, &Trigger::Obstacle("floor".into(), "box".into()));
+    assert_eq!(out.len(), 1);
+    let r = &out[0];
+    assert_eq!((r.robot_id.as_str(), r.plan_id.as_str(), r.revision), ("r1", "p1", 1));
+    assert_eq!(r.action, ReplanAction::Follow);
+    assert_eq!(r.reason.kind, "predicted_collision");
+    assert_eq!(r.reason.obstacle_id.as_deref(), Some("box"));
+    // The splice is consistent with the previous revision's path.
+    let (f, j) = (r.from_index as usize, r.rejoin_index as usize);
+    let mut spliced = path[..f].to_vec();
+    spliced.extend_from_slice(&r.subpath);
+    spliced.extend_from_slice(&path[j + 1..]);
+    assert_eq!(spliced, r.path);
+    // The next state on the new path brings nothing new.
+    world.put_robot_state("r1", state(2.1, 0.1));
+    assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+}
+
+#[test]
+fn two_robots_crossing_resolve_by_priority() {
+    let path = straight();
+    let world = world_with_robot(&path);
+    // r2 drives down across r1's path at x = 8, both reaching (8, 6) at t = 6.
+    let down: Vec<Pose> = (0..=110).map(|i| Pose::new(8.0, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
+    track(&world, "r2", "p2", "floor", &down);
+    world.put_robot_state("r1", state(2.0, 0.0));
+    world.put_robot_state("r2", RobotState { map_id: "floor".into(), pose: down[0], speed: 1.0, stamp: 0.0, plan_id: Some("p2".into()) });
+    let mut t = tracker(ReplanParams::default());
+    // Message order must not matter: r2's state first, then r1's.
+    let mut out = t.handle(&world, &Trigger::RobotState("r2".into()));
+    out.extend(t.handle(&world, &Trigger::RobotState("r1".into())));
+    // r1 has priority (smaller id): only r2 yields.
+    assert!(out.iter().all(|r| r.robot_id == "r2"), "{out:?}");
+    assert_eq!(out.len(), 1, "{out:?}");
+    assert!(matches!(out[0].action, ReplanAction::Follow | ReplanAction::Wait));
+    assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r1"));
+}
+
+#[test]
+fn a_robot_that_yields_is_avoided_once_it_has_stopped_in_the_way() {
+    let path = straight();
+    let world = world_with_robot(&path);
+    // r2 (yields to r1) stands on r1's path at x = 8, across it.
+    let down: Vec<Pose> = (0..=110).map(|i| Pose::new(8.0, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
+    track(&world, "r2", "p2", "floor", &down);
+    let r2_state = RobotState { map_id: "floor".into(), pose: down[60], speed: 0.0, stamp: 0.0, plan_id: Some("p2".into()) };
+    world.put_robot_state("r2", r2_state);
+    world.put_robot_state("r1", state(2.0, 0.0));
+    let mut t = tracker(ReplanParams::default());
+    assert!(t.sync_watch(&world, "r2"));
+    // While r2 may drive on, r1 has priority and ignores it (r2 itself is told to yield).
+    let first = t.handle(&world, &Trigger::RobotState("r1".into()));
+    assert!(first.iter().all(|r| r.robot_id == "r2"), "{first:?}");
+    // r2 has stopped where it stands: r1 must not drive into it.
+    if let Some(w) = t.watches.get_mut("r2") {
+        w.hold = Hold::Stopped(0.0);
+    }
+    world.put_robot_state("r1", state(2.1, 0.1));
+    let out: Vec<Replan> = t.handle(&world, &Trigger::RobotState("r1".into())).into_iter().filter(|r| r.robot_id == "r1").collect();
+    assert_eq!(out.len(), 1, "{out:?}");
+    assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r2"));
+    // Whatever r1 is told keeps it off r2's disc: judged by stepping the new path.
+    let r = &out[0];
+    if r.action == ReplanAction::Follow {
+        let gap = r.path.iter().map(|p| (p.x - down[60].x).hypot(p.y - down[60].y)).fold(f64::INFINITY, f64::min);
+        assert!(gap > 0.6, "the detour passes {gap} m from the stopped robot's centre");
+    }
+}
+
+/// A corridor 1.2 m wide (y 1.4 to 2.6 m, 30 m long) with `r1` tracked along its middle.
+fn corridor_with_robot() -> (TestWorld, Vec<Pose>) {
+    let world = TestWorld::default();
+    let mut grid = OccupancyGrid::free(300, 40, 0.1, (0.0, 0.0)).unwrap();
+    for cx in 0..300 {
+        for cy in (0..40).filter(|cy| !(14..26).contains(cy)) {
+            grid.set(cx, cy, 100);
+        }
+    }
+    world.put_map("corridor", grid);
+    let path: Vec<Pose> = (0..=250).map(|i| Pose::new(2.0 + i as f64 * 0.1, 2.0, 0.0)).collect();
+    track(&world, "r1", "p1", "corridor", &path);
+    (world, path)
+}
+
+#[test]
+fn a_stopped_robot_resumes_when_the_way_clears() {
+    // A box in the corridor leaves no detour and nothing to wait for.
+    let (world, path) = corridor_with_robot();
+    let st = |stamp: f64| RobotState { map_id: "corridor".into(), pose: path[0], speed: 1.0, stamp, plan_id: None };
+    world.put_robot_state("r1", st(0.0));
+    world.put_obstacle("corridor", "box", Obstacle { x: 10.0, y: 2.0, radius: 0.4, vx: 0.0, vy: 0.0, stamp: 0.0 });
+    let mut t = tracker(ReplanParams::default());
+    let out = t.handle(&world, &Trigger::Obstacle("corridor".into(), "box".into()));
+    assert_eq!(out.len(), 1);
+    assert_eq!(out[0].action, ReplanAction::Stop);
+    // Still blocked: quiet.
+    world.put_robot_state("r1", st(0.1));
+    assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+    // The box is taken away: resume at the robot's next state once STOP_RECHECK_S has
+    // passed (a stopped robot is re-decided on its own states, not on every update).
+    world.remove_obstacle("corridor", "box");
+    assert!(t.handle(&world, &Trigger::Obstacle("corridor".into(), "box".into())).is_empty());
+    world.put_robot_state("r1", st(0.6));
+    let out = t.handle(&world, &Trigger::RobotState("r1".into()));
+    assert_eq!(out.len(), 1);
+    assert_eq!(out[0].action, ReplanAction::Follow);
+    assert_eq!(out[0].reason.kind, "resume");
+    assert_eq!(out[0].revision, 2);
+}
+
+#[test]
+fn a_stop_against_a_blocker_that_stands_still_is_not_searched_again_and_again() {
+    let (world, path) = corridor_with_robot();
+    let st = |stamp: f64| RobotState { map_id: "corridor".into(), pose: path[0], speed: 0.0, stamp, plan_id: None };
+    let boxed = |x: f64, stamp: f64| Obstacle { x, y: 2.0, radius: 0.4, vx: 0.0, vy: 0.0, stamp };
+    world.put_robot_state("r1", st(0.0));
+    world.put_obstacle("corridor", "box", boxed(10.0, 0.0));
+    let mut t = tracker(ReplanParams::default());
+    let out = t.handle(&world, &Trigger::RobotState("r1".into()));
+    assert_eq!(out.iter().map(|r| r.action).collect::<Vec<_>>(), [ReplanAction::Stop]);
+    let after_stop = t.decisions();
+    // The robot reports at 10 Hz, the box has not moved: the stop is kept without a
+    // full decision until STOP_REDECIDE_S has passed, then decided again (still a stop,
+    // so nothing is published).
+    for k in 1..20 {
+        world.put_robot_state("r1", st(k as f64 * 0.1));
+        assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+    }
+    assert_eq!(t.decisions(), after_stop, "a stop was searched again with nothing changed");
+    world.put_robot_state("r1", st(2.05));
+    assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+    assert_eq!(t.decisions(), after_stop + 1, "no full re-decision after STOP_REDECIDE_S");
+    // The box is pushed 20 cm along the corridor (still in the way): decided again at
+    // the next re-check.
+    world.put_obstacle("corridor", "box", boxed(10.2, 2.1));
+    world.put_robot_state("r1", st(2.6));
+    assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+    assert_eq!(t.decisions(), after_stop + 2, "a blocker that moved did not bring a re-decision");
+}

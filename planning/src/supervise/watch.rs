@@ -1,0 +1,123 @@
+//! What the tracker keeps per watched robot: the current revision of its path (after
+//! splices), progress along it, and its hold (waiting until a world time, or stopped until
+//! the way clears), with what a stop was decided against.
+use super::view::TrackedPlan;
+use crate::geom::Pose;
+use crate::predict::cumulative_arc;
+use crate::replan::BroadPhase;
+use crate::search::RobotModel;
+use crate::sensing::Sensor;
+use nomopp_proto::msg::RobotParams;
+use std::sync::Arc;
+
+/// What a robot has been told to do beyond following its path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Hold {
+    /// Driving its path.
+    None,
+    /// Waiting until this world time.
+    Waiting(f64),
+    /// Stopped until the way clears; last re-decided at this world time.
+    Stopped(f64),
+}
+
+/// What a stop was decided against. While the same mover is still the first predicted
+/// conflict and neither it nor the robot has moved, a full re-decision (a sub-path search
+/// that failed, then the wait search) would repeat the same inputs and fail the same way:
+/// the stop is kept on one contact prediction, and fully re-decided every
+/// `STOP_REDECIDE_S` only (other movers may have left the way a detour needs).
+#[derive(Debug, Clone)]
+pub struct StopCause {
+    /// The mover the robot stopped for.
+    pub mover_id: String,
+    /// Where the mover was when the stop was decided.
+    pub mover_at: (f64, f64),
+    /// Where the robot was.
+    pub robot_at: (f64, f64),
+    /// World time of the decision.
+    pub decided_at: f64,
+}
+
+/// One watched robot.
+#[derive(Debug, Clone)]
+pub struct Watch {
+    /// The plan being followed.
+    pub plan_id: String,
+    /// Its map.
+    pub map_id: String,
+    /// The map version the path was last checked on.
+    pub map_version: u64,
+    /// The current revision of the path.
+    pub path: Arc<Vec<Pose>>,
+    /// [`cumulative_arc`] of `path`, kept with it.
+    pub arc: Arc<Vec<f64>>,
+    /// Revision number of `path` (0: as planned).
+    pub revision: u32,
+    /// The robot's disc and turning radius.
+    pub robot: RobotModel,
+    /// Its sensor.
+    pub sensor: Sensor,
+    /// Its cruise speed, m/s.
+    pub cruise_speed_mps: f64,
+    /// The path index last projected onto.
+    pub progress_index: usize,
+    /// What it was told beyond following its path.
+    pub hold: Hold,
+    /// The last examination found nothing to do (and no hold is on): an update of a single
+    /// mover then only needs that mover checked.
+    pub clear: bool,
+    /// Whether any examination has run since the plan was tracked.
+    pub examined: bool,
+    /// What the last clear examination predicted of the robot, over the horizon and the
+    /// sweep slack: an obstacle's update it rules out needs no examination.
+    pub sweep: Option<BroadPhase>,
+    /// Set while stopped by a full decision: what it stopped for.
+    pub stopped_by: Option<StopCause>,
+}
+
+/// The planner's robot model, sensor and cruise speed from a request's parameters.
+pub fn robot_model(p: &RobotParams) -> (RobotModel, Sensor, f64) {
+    (
+        RobotModel { radius_m: p.radius_m(), min_turning_radius_m: p.min_turning_radius_m() },
+        Sensor { range_m: p.sensor_range_m(), fov_deg: p.fov_deg() },
+        p.speed_mps(),
+    )
+}
+
+impl Watch {
+    /// A fresh watch of a tracked plan: revision 0, no progress, no hold.
+    pub fn of(plan: &TrackedPlan) -> Self {
+        let (robot, sensor, cruise) = robot_model(&plan.robot);
+        Watch {
+            plan_id: plan.plan_id.clone(),
+            map_id: plan.map_id.clone(),
+            map_version: plan.map_version,
+            path: plan.path.clone(),
+            arc: Arc::new(cumulative_arc(&plan.path)),
+            revision: 0,
+            robot,
+            sensor,
+            cruise_speed_mps: cruise,
+            progress_index: 0,
+            hold: Hold::None,
+            clear: false,
+            examined: false,
+            sweep: None,
+            stopped_by: None,
+        }
+    }
+
+    /// Replaces the path (and its arc lengths with it).
+    pub fn set_path(&mut self, path: Vec<Pose>) {
+        self.arc = Arc::new(cumulative_arc(&path));
+        self.path = Arc::new(path);
+        self.sweep = None;
+        self.stopped_by = None;
+    }
+
+    /// Whether the robot is driving with nothing pending: an update of a single mover that
+    /// predicts no contact leaves it alone.
+    pub fn is_clear_and_driving(&self) -> bool {
+        self.clear && matches!(self.hold, Hold::None)
+    }
+}

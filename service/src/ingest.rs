@@ -1,0 +1,268 @@
+//! From the network into the [`World`]: the three subscriptions (maps, obstacles, robot
+//! states) and the late-joiner fetch of maps from their publishers' queryables.
+//!
+//! Every payload is decoded and checked by `nomopp_proto::validate` under the service's
+//! [`Limits`](nomopp_proto::validate::Limits). A payload that fails is logged (`warn`, with
+//! the key and the reason) and dropped; the state from before stays. Map payloads are
+//! decoded and their distance fields built on blocking threads, at most
+//! [`Settings::map_builders`] at once; the subscriber waits for a free builder, so a flood
+//! of maps pushes back through zenoh's bounded channel instead of queueing without end.
+use super::settings::Settings;
+use super::world::{MapVersion, World};
+use nomopp_planning::grid::OccupancyGrid;
+use nomopp_proto::keys;
+use nomopp_proto::validate;
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::{watch, Semaphore};
+use zenoh::query::ConsolidationMode;
+use zenoh::sample::{Sample, SampleKind};
+use zenoh::Session;
+
+/// Shared by the map subscriber, the start-up fetch and the fetch on a missing map.
+#[derive(Debug, Clone)]
+pub(crate) struct MapLoader {
+    pub(crate) world: Arc<World>,
+    pub(crate) settings: Arc<Settings>,
+    pub(crate) builders: Arc<Semaphore>,
+}
+
+impl MapLoader {
+    pub(crate) fn new(world: Arc<World>, settings: Arc<Settings>) -> Self {
+        let builders = Arc::new(Semaphore::new(settings.map_builders.max(1)));
+        MapLoader { world, settings, builders }
+    }
+
+    /// Decodes, checks and installs one map payload; returns whether it was installed.
+    pub(crate) async fn load(&self, map_id: &str, bytes: Vec<u8>) -> bool {
+        let ticket = match self.world.map_arriving(map_id) {
+            Ok(t) => t,
+            Err(e) => {
+                tracing::warn!(map_id, reason = %e, "map dropped");
+                return false;
+            }
+        };
+        let built = match self.builders.clone().acquire_owned().await {
+            Ok(permit) => {
+                let limits = *self.world.limits();
+                let (id, seq) = (map_id.to_string(), ticket.seq);
+                let job = tokio::task::spawn_blocking(move || {
+                    let _permit = permit;
+                    let map = validate::decode_map(&bytes, &limits).map_err(|e| e.message)?;
+                    drop(bytes);
+                    let grid = OccupancyGrid::from_map(&map).map_err(|e| e.to_string())?;
+                    drop(map);
+                    Ok::<_, String>(MapVersion::build(id, seq, grid))
+                });
+                match job.await {
+                    Ok(Ok(v)) => Some(v),
+                    Ok(Err(reason)) => {
+                        tracing::warn!(map_id, %reason, "malformed map dropped, last good version kept");
+                        None
+                    }
+                    Err(e) => {
+                        tracing::error!(map_id, error = %e, "map build failed");
+                        None
+                    }
+                }
+            }
+            Err(_) => None,
+        };
+        let ok = built.is_some();
+        match self.world.map_built(&ticket, built) {
+            Ok(()) if ok => {
+                tracing::info!(map_id, version = ticket.seq, "map installed");
+                true
+            }
+            Ok(()) => false,
+            Err(e) => {
+                tracing::debug!(map_id, version = ticket.seq, reason = %e, "map build dropped");
+                false
+            }
+        }
+    }
+
+    /// Asks the maps' publishers for their latest Map (`get` on `selector`, e.g. `{p}/maps/*`
+    /// or one map's key) and loads what comes back. Returns how many were installed.
+    ///
+    /// A get that matches no queryable ends at once with no reply, so this costs nothing when
+    /// no publisher is there.
+    pub(crate) async fn fetch(&self, session: &Session, selector: &str) -> usize {
+        let replies = match session
+            .get(selector)
+            .consolidation(ConsolidationMode::None)
+            .timeout(self.settings.map_fetch_timeout)
+            .await
+        {
+            Ok(r) => r,
+            Err(e) => {
+                tracing::warn!(selector, error = %e, "map fetch failed");
+                return 0;
+            }
+        };
+        let mut installed = 0;
+        // The get's own timeout ends the stream; the outer one only guards against a bug.
+        let deadline = tokio::time::Instant::now() + self.settings.map_fetch_timeout + Duration::from_secs(1);
+        while let Ok(Ok(reply)) = tokio::time::timeout_at(deadline, replies.recv_async()).await {
+            match reply.into_result() {
+                Ok(sample) => {
+                    let key = sample.key_expr().as_str().to_string();
+                    match map_id_of(&key, &self.settings.prefix) {
+                        Some(id) if payload_fits(&sample, self.world.limits().max_payload_bytes) => {
+                            if self.load(&id, sample.payload().to_bytes().into_owned()).await {
+                                installed += 1;
+                            }
+                        }
+                        Some(_) => {}
+                        None => tracing::warn!(key, "map reply on a key that is not {{p}}/maps/{{id}}: dropped"),
+                    }
+                }
+                Err(e) => {
+                    tracing::warn!(selector, error = %String::from_utf8_lossy(&e.payload().to_bytes()), "map publisher replied with an error")
+                }
+            }
+        }
+        installed
+    }
+}
+
+/// A subscriber with zenoh's default bounded FIFO handler.
+pub(crate) type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<Sample>>;
+
+fn map_id_of(key: &str, prefix: &str) -> Option<String> {
+    let rest = key.strip_prefix(prefix)?.strip_prefix("/maps/")?;
+    keys::valid_id(rest).then(|| rest.to_string())
+}
+
+fn payload_fits(sample: &Sample, max: usize) -> bool {
+    let n = sample.payload().len();
+    if n > max {
+        tracing::warn!(key = %sample.key_expr(), bytes = n, limit = max, "oversized payload dropped");
+        return false;
+    }
+    true
+}
+
+/// Serves the `{p}/maps/*` subscription until `stop` fires.
+pub(crate) async fn maps_task(sub: Sub, loader: MapLoader, mut stop: watch::Receiver<bool>) -> zenoh::Result<()> {
+    let prefix = loader.settings.prefix.clone();
+    loop {
+        tokio::select! {
+            _ = stop.changed() => break,
+            s = sub.recv_async() => {
+                let Ok(sample) = s else { break };
+                let key = sample.key_expr().as_str().to_string();
+                let Some(map_id) = map_id_of(&key, &prefix) else {
+                    tracing::warn!(key, "map key with an invalid id: dropped");
+                    continue;
+                };
+                match sample.kind() {
+                    SampleKind::Delete => {
+                        if loader.world.remove_map(&map_id) {
+                            tracing::info!(map_id, "map deleted");
+                        }
+                    }
+                    SampleKind::Put => {
+                        if payload_fits(&sample, loader.world.limits().max_payload_bytes) {
+                            let bytes = sample.payload().to_bytes().into_owned();
+                            drop(sample);
+                            loader.load(&map_id, bytes).await;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    sub.undeclare().await
+}
+
+/// Serves the `{p}/obstacles/*/*` subscription until `stop` fires.
+pub(crate) async fn obstacles_task(
+    sub: Sub,
+    world: Arc<World>,
+    prefix: String,
+    mut stop: watch::Receiver<bool>,
+) -> zenoh::Result<()> {
+    loop {
+        tokio::select! {
+            _ = stop.changed() => break,
+            s = sub.recv_async() => {
+                let Ok(sample) = s else { break };
+                let key = sample.key_expr().as_str();
+                let Some((map_id, obstacle_id)) = keys::parse_obstacle(key, &prefix)
+                    .filter(|(m, o)| keys::valid_id(m) && keys::valid_id(o)) else {
+                    tracing::warn!(key, "obstacle key with invalid ids: dropped");
+                    continue;
+                };
+                match sample.kind() {
+                    SampleKind::Delete => {
+                        world.remove_obstacle(map_id, obstacle_id);
+                    }
+                    SampleKind::Put => {
+                        if !payload_fits(&sample, world.limits().max_payload_bytes) {
+                            continue;
+                        }
+                        match validate::decode_obstacle(&sample.payload().to_bytes(), world.limits()) {
+                            Ok(o) => {
+                                if let Err(reason) = world.put_obstacle(map_id, obstacle_id, o) {
+                                    tracing::debug!(key, %reason, "obstacle update dropped");
+                                }
+                            }
+                            Err(e) => tracing::warn!(key, reason = %e.message, "malformed obstacle dropped"),
+                        }
+                    }
+                }
+            }
+        }
+    }
+    sub.undeclare().await
+}
+
+/// Serves the `{p}/robots/*/state` subscription until `stop` fires. A shard
+/// ([`Settings::maps`]) keeps only the states on maps it serves.
+pub(crate) async fn robots_task(
+    sub: Sub,
+    world: Arc<World>,
+    settings: Arc<Settings>,
+    mut stop: watch::Receiver<bool>,
+) -> zenoh::Result<()> {
+    let prefix = settings.prefix.as_str();
+    loop {
+        tokio::select! {
+            _ = stop.changed() => break,
+            s = sub.recv_async() => {
+                let Ok(sample) = s else { break };
+                let key = sample.key_expr().as_str();
+                let Some(robot_id) = keys::chunk_after(key, prefix, "robots").filter(|r| keys::valid_id(r)) else {
+                    tracing::warn!(key, "robot key with an invalid id: dropped");
+                    continue;
+                };
+                if sample.kind() == SampleKind::Delete || !payload_fits(&sample, world.limits().max_payload_bytes) {
+                    continue;
+                }
+                match validate::decode_robot_state(&sample.payload().to_bytes(), world.limits()) {
+                    Ok(state) if !settings.serves(&state.map_id) => {
+                        tracing::trace!(key, map_id = state.map_id, "robot state on a map this shard does not serve: dropped");
+                    }
+                    Ok(state) => {
+                        if let Err(reason) = world.put_robot_state(robot_id, state) {
+                            tracing::debug!(key, %reason, "robot state dropped");
+                        }
+                    }
+                    Err(e) => tracing::warn!(key, reason = %e.message, "malformed robot state dropped"),
+                }
+            }
+        }
+    }
+    sub.undeclare().await
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn map_ids_come_from_the_last_chunk() {
+        assert_eq!(super::map_id_of("nomopp/maps/m1", "nomopp").as_deref(), Some("m1"));
+        assert_eq!(super::map_id_of("nomopp/maps/a/b", "nomopp"), None);
+        assert_eq!(super::map_id_of("x/maps/m1", "nomopp"), None);
+    }
+}

@@ -1,0 +1,265 @@
+//! Plan queries on `{p}/plan/{robot_id}`: admission, decoding, the map lookup, planning on
+//! the pool, the reply and the tracked-plan registry.
+//!
+//! The queryable loop calls [`on_query`] for each query. It does the cheap checks inline
+//! (robot id, admission, payload size) and, for payloads under [`INLINE_DECODE_BYTES`],
+//! decodes the request and takes the map's current `Arc<MapVersion>` right there: a request
+//! is planned on the version that was current when it arrived, even if the map is replaced
+//! while it waits or runs. Everything else goes to a task that ends with exactly one reply:
+//! `reply` with a PlanResponse, or `reply_err` with an Error. The one exception is a shard
+//! ([`Settings::maps`]) given a request for a map it does not serve: that query ends with
+//! no reply, so the shard that serves the map answers alone.
+use super::ingest::MapLoader;
+use super::settings::Settings;
+use super::workers::{Admitted, JobError, Pool};
+use super::world::{MapVersion, TrackedPlan, World};
+use nomopp_planning::search::{planner_with, Budget, Problem, RobotModel};
+use nomopp_proto::msg::{PlanRequestExt, PlanResponse, PlanResponseExt};
+use nomopp_proto::{keys, validate, Error, ErrorCode};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+use zenoh::bytes::Encoding;
+use zenoh::query::Query;
+use zenoh::Session;
+
+/// Requests at most this big are decoded inline in the queryable loop; bigger ones on a
+/// blocking thread.
+pub const INLINE_DECODE_BYTES: usize = 64 * 1024;
+
+/// What every plan task shares.
+#[derive(Debug)]
+pub(crate) struct PlanContext {
+    pub(crate) world: Arc<World>,
+    pub(crate) settings: Arc<Settings>,
+    pub(crate) session: Session,
+    pub(crate) loader: MapLoader,
+    next_plan: AtomicU64,
+}
+
+impl PlanContext {
+    pub(crate) fn new(world: Arc<World>, settings: Arc<Settings>, session: Session, loader: MapLoader) -> Self {
+        PlanContext { world, settings, session, loader, next_plan: AtomicU64::new(1) }
+    }
+
+    fn next_plan_id(&self) -> String {
+        format!("{}-{}", self.settings.instance, self.next_plan.fetch_add(1, Ordering::Relaxed))
+    }
+}
+
+/// A request as far as the loop got with it.
+enum Pending {
+    /// Decoded, with the map looked up at arrival (`None`: not held then).
+    Decoded(PlanRequestExt, Option<Arc<MapVersion>>),
+    /// Too big to decode inline.
+    Raw(Vec<u8>),
+}
+
+async fn send_err(query: &Query, e: &Error) {
+    if let Err(err) = query.reply_err(e.to_json()).encoding(Encoding::APPLICATION_JSON).await {
+        tracing::warn!(key = %query.key_expr(), error = %err, "reply_err failed");
+    }
+}
+
+/// Answers `query` with `e` from a task of its own (the loop never awaits a send). `hold`
+/// keeps the admission (and so a drain on shutdown waits for this reply).
+fn reject_holding(query: Query, e: Error, hold: Option<Admitted>) {
+    tracing::debug!(key = %query.key_expr(), code = %e.code, message = %e.message, "plan query refused");
+    tokio::spawn(async move {
+        send_err(&query, &e).await;
+        drop(hold);
+    });
+}
+
+fn reject(query: Query, e: Error) {
+    reject_holding(query, e, None)
+}
+
+/// Handles one query of the plan queryable. Never blocks: the work goes to a spawned task.
+pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
+    let key = query.key_expr().as_str().to_string();
+    let robot_id = match keys::chunk_after(&key, &ctx.settings.prefix, "plan") {
+        Some(r) if keys::valid_id(r) && key.len() == ctx.settings.prefix.len() + "/plan/".len() + r.len() => {
+            r.to_string()
+        }
+        _ => return reject(query, Error::invalid(format!("key {key} does not end in a valid robot id"))),
+    };
+    let Some(admitted) = pool.try_admit() else {
+        let e = Error::new(
+            ErrorCode::Overloaded,
+            format!(
+                "{} plans admitted ({} workers, queue depth {}): retry later",
+                ctx.settings.workers + ctx.settings.queue_depth,
+                ctx.settings.workers,
+                ctx.settings.queue_depth
+            ),
+        );
+        return reject(query, e);
+    };
+    let limits = ctx.world.limits();
+    let body = match query.payload() {
+        None => Err(Error::invalid("a plan query needs a PlanRequest payload")),
+        Some(p) if p.len() > limits.max_payload_bytes => Err(Error::invalid(format!(
+            "PlanRequest payload is {} bytes, over the limit of {}",
+            p.len(),
+            limits.max_payload_bytes
+        ))),
+        Some(p) if p.len() <= INLINE_DECODE_BYTES => {
+            let bytes = p.to_bytes();
+            let decoded = validate::decode_plan_request_ext(&bytes, limits).and_then(refuse_tracked_reverse);
+            decoded.map(|req| {
+                let map = ctx.world.map(&req.base.map_id);
+                Pending::Decoded(req, map)
+            })
+        }
+        Some(p) => Ok(Pending::Raw(p.to_bytes().into_owned())),
+    };
+    let pending = match body {
+        Ok(p) => p,
+        Err(e) => return reject_holding(query, e, Some(admitted)),
+    };
+    if let Pending::Decoded(req, _) = &pending {
+        if !ctx.settings.serves(&req.base.map_id) {
+            // Another shard's map: end the query without a reply (module docs of `service`).
+            tracing::trace!(key, map_id = req.base.map_id, "plan query for a map this shard does not serve: left to the others");
+            return;
+        }
+    }
+    let ctx = ctx.clone();
+    tokio::spawn(async move {
+        let started = Instant::now();
+        let outcome = serve(&ctx, &admitted, robot_id, pending).await;
+        // The admission slot is freed only once the answer is on its way.
+        match outcome {
+            Ok(None) => tracing::trace!(key = %query.key_expr(), "plan query for a map this shard does not serve: left to the others"),
+            Ok(Some(resp)) => {
+                let body = serde_json::to_vec(&resp).unwrap_or_default();
+                if let Err(err) = query.reply(query.key_expr().clone(), body).encoding(Encoding::APPLICATION_JSON).await {
+                    tracing::warn!(key = %query.key_expr(), error = %err, "reply failed");
+                }
+                tracing::debug!(plan_id = resp.base.plan_id, robot_id = resp.base.robot_id, planning_time_s = resp.base.planning_time_s,
+                    total_s = started.elapsed().as_secs_f64(), "plan answered");
+            }
+            Err(e) => {
+                if e.code == ErrorCode::Internal {
+                    tracing::error!(key = %query.key_expr(), message = %e.message, "plan failed inside the service");
+                } else {
+                    tracing::debug!(key = %query.key_expr(), code = %e.code, message = %e.message, "plan failed");
+                }
+                send_err(&query, &e).await;
+            }
+        }
+        drop(query);
+        drop(admitted);
+    });
+}
+
+/// Plans one request; `Ok(None)` when it names a map this shard does not serve.
+async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending: Pending) -> Result<Option<PlanResponseExt>, Error> {
+    let (ext, map) = match pending {
+        Pending::Decoded(ext, map) => (ext, map),
+        Pending::Raw(bytes) => {
+            let limits = *ctx.world.limits();
+            let ext = tokio::task::spawn_blocking(move || {
+                validate::decode_plan_request_ext(&bytes, &limits).and_then(refuse_tracked_reverse)
+            })
+            .await
+            .map_err(|e| Error::new(ErrorCode::Internal, format!("request decoding failed: {e}")))??;
+            if !ctx.settings.serves(&ext.base.map_id) {
+                return Ok(None);
+            }
+            let map = ctx.world.map(&ext.base.map_id);
+            (ext, map)
+        }
+    };
+    let (req, reverse) = (ext.base, ext.reverse);
+    let map = match map {
+        Some(m) => m,
+        None => {
+            // Not held: ask the map's publisher (late-joiner queryable) once before giving up.
+            let key = keys::map(&ctx.settings.prefix, &req.map_id);
+            ctx.loader.fetch(&ctx.session, &key).await;
+            ctx.world.map(&req.map_id).ok_or_else(|| {
+                Error::new(ErrorCode::UnknownMap, format!("map {:?} is not held by this planner", req.map_id))
+            })?
+        }
+    };
+    let planner = planner_with(req.planner, reverse.as_ref()).map_err(|e| e.to_wire())?;
+    let limit_s = ctx.settings.time_limit_for(req.time_limit_s);
+    let problem = Problem {
+        start: req.start,
+        goal: req.goal,
+        robot: RobotModel {
+            radius_m: req.robot.radius_m(),
+            min_turning_radius_m: req.robot.min_turning_radius_m(),
+        },
+    };
+    let cancel = admitted.cancel_flag();
+    let allow_unknown = req.allow_unknown;
+    let job_map = map.clone();
+    let (result, planning_time_s) = admitted
+        .run(move || {
+            let env = job_map.env_for(allow_unknown);
+            let budget = Budget::with_time_limit(limit_s).with_cancel(cancel);
+            let t0 = Instant::now();
+            let r = planner.plan(&problem, env, &budget);
+            (r, t0.elapsed().as_secs_f64())
+        })
+        .await
+        .map_err(|e| match e {
+            JobError::Panicked(m) => Error::new(ErrorCode::Internal, format!("planner panicked: {m}")),
+            JobError::Closed => Error::new(ErrorCode::Internal, "planning pool closed"),
+        })?;
+    let sol = result.map_err(|e| e.to_wire())?;
+    let max_poses = ctx.world.limits().max_path_poses;
+    if sol.path.len() > max_poses {
+        return Err(Error::new(
+            ErrorCode::NoPath,
+            format!("the path found has {} poses, over the limit of {max_poses}", sol.path.len()),
+        ));
+    }
+    if sol.path.is_empty() {
+        return Err(Error::new(ErrorCode::Internal, "planner returned an empty path"));
+    }
+    let plan_id = ctx.next_plan_id();
+    if req.track {
+        let tracked = TrackedPlan {
+            plan_id: plan_id.clone(),
+            robot_id: robot_id.clone(),
+            map_id: req.map_id.clone(),
+            map_version: map.version,
+            planner: req.planner,
+            path: Arc::new(sol.path.clone()),
+            robot: req.robot,
+            allow_unknown,
+            stamp: ctx.world.robot_state(&robot_id).map(|s| s.stamp),
+        };
+        if let Err(reason) = ctx.world.track(tracked) {
+            tracing::warn!(robot_id, plan_id, %reason, "plan answered but not tracked");
+        }
+    }
+    Ok(Some(PlanResponseExt {
+        base: PlanResponse {
+            plan_id,
+            robot_id,
+            map_id: req.map_id,
+            planner: req.planner.as_str().to_string(),
+            path: sol.path,
+            length: sol.length_m,
+            planning_time_s,
+            expansions: sol.expansions,
+        },
+        directions: sol.directions,
+    }))
+}
+
+/// Refuses a request for a tracked plan with reverse driving: local replanning repairs and
+/// predicts forward driving only, and a Replan carries no directions (docs/protocol.md).
+fn refuse_tracked_reverse(ext: PlanRequestExt) -> Result<PlanRequestExt, Error> {
+    if ext.base.track && ext.reverse.is_some_and(|r| r.enabled) {
+        return Err(Error::invalid(
+            "reverse driving with track: true is not supported: local replanning repairs forward-driven paths only",
+        ));
+    }
+    Ok(ext)
+}

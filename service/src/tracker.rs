@@ -1,0 +1,90 @@
+//! The tracker's thread: local replanning (NO-MOPP's second level) runs on a thread of its
+//! own, fed by a bounded queue of [`Trigger`]s from the world, so the subscribers never wait
+//! for it. The decisions are [`nomopp_planning::supervise::Tracker`]'s; this module owns the
+//! queue, the coalescing of duplicate triggers, the latency figures and panic isolation.
+use crate::stats::TrackerStats;
+use crate::world::World;
+use nomopp_planning::replan::ReplanParams;
+use nomopp_planning::supervise::{Clock, SystemClock, Tracker, Trigger};
+use nomopp_proto::msg::Replan;
+use std::sync::Arc;
+
+/// The sending side of a running tracker: subscribers hand it triggers without waiting.
+#[derive(Debug, Clone)]
+pub struct TrackerHandle {
+    tx: tokio::sync::mpsc::Sender<(Trigger, f64)>,
+    clock: SystemClock,
+    stats: Arc<TrackerStats>,
+}
+
+impl TrackerHandle {
+    /// Queues a trigger, stamped with the service clock for the latency figures. A full
+    /// queue drops it with a warning, counted in [`TrackerStats::dropped`]: the next update of
+    /// the same robot or map triggers the same examination, so nothing is lost for long.
+    pub fn notify(&self, trigger: Trigger) {
+        if let Err(e) = self.tx.try_send((trigger, self.clock.now_s())) {
+            let n = self.stats.count_dropped();
+            if n.is_power_of_two() {
+                tracing::warn!(error = %e, dropped = n, "tracker queue full, trigger dropped");
+            }
+        }
+    }
+}
+
+/// Runs a [`Tracker`] on a thread of its own, reading `world`. Each Replan it produces is
+/// passed to `publish` (which puts it on zenoh). The thread ends when every
+/// [`TrackerHandle`] is dropped.
+///
+/// # Errors
+/// The OS refused to start the thread.
+pub fn spawn(
+    world: Arc<World>,
+    params: ReplanParams,
+    queue: usize,
+    stats: Arc<TrackerStats>,
+    mut publish: impl FnMut(Replan) + Send + 'static,
+) -> std::io::Result<(TrackerHandle, std::thread::JoinHandle<()>)> {
+    let (tx, mut rx) = tokio::sync::mpsc::channel::<(Trigger, f64)>(queue.max(1));
+    let clock = SystemClock::new();
+    let handle = TrackerHandle { tx, clock, stats: stats.clone() };
+    let thread = std::thread::Builder::new().name("nomopp-tracker".into()).spawn(move || {
+        let mut tracker = Tracker::new(params, Arc::new(clock));
+        while let Some(first) = rx.blocking_recv() {
+            // Coalesce a burst: identical triggers queued behind each other are handled once.
+            let mut batch = vec![first];
+            while let Ok(t) = rx.try_recv() {
+                if batch.iter().any(|(b, _)| *b == t.0) {
+                    stats.count_coalesced();
+                } else {
+                    batch.push(t);
+                }
+            }
+            for (t, arrived_s) in &batch {
+                let t_examine = clock.now_s();
+                let mut replans = 0usize;
+                // Each Replan is published the moment it is decided; its latency is taken then.
+                let mut emit = |r: Replan| {
+                    tracing::info!(robot_id = %r.robot_id, revision = r.revision, action = ?r.action, kind = %r.reason.kind, "replan");
+                    publish(r);
+                    stats.record(clock.now_s() - arrived_s, true);
+                    replans += 1;
+                };
+                let handled = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    tracker.handle_each(world.as_ref(), t, *arrived_s, &mut emit)
+                }));
+                if handled.is_err() {
+                    tracing::error!(?t, "tracker panicked on a trigger; state reset");
+                    tracker = Tracker::new(params, Arc::new(clock));
+                }
+                let took_s = clock.now_s() - t_examine;
+                if took_s > 0.002 {
+                    tracing::debug!(trigger = ?t, took_ms = took_s * 1e3, replans, "slow examination");
+                }
+                if replans == 0 {
+                    stats.record(clock.now_s() - arrived_s, false);
+                }
+            }
+        }
+    })?;
+    Ok((handle, thread))
+}
