@@ -6,9 +6,11 @@
 //! - [`plan`]: `plan`, one-shot planning from files (`nomopp_planning`'s planners).
 //! - [`router`]: `router`, a plain zenoh router (`nomopp_service::router`).
 //! - [`health`]: `health`, the probe behind container healthchecks (`nomopp_service::health`).
+//! - [`status`]: `status`, what the planners under a prefix hold and did, for a person or a script.
 #![deny(missing_docs)]
 
 pub mod health;
 pub mod plan;
 pub mod router;
 pub mod serve;
+pub mod status;

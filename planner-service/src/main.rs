@@ -2,7 +2,7 @@
 //! `plan` plans from files, `router` runs a plain zenoh router and `health` probes a
 //! deployment (see `planner-service --help`).
 use clap::{Parser, Subcommand};
-use planner_service::{health, plan, router, serve};
+use planner_service::{health, plan, router, serve, status};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -23,6 +23,10 @@ enum Command {
     /// Probe a deployment: exit 0 if a planner's liveliness token is seen (or, with
     /// --session-only, if a session opens), 1 if not, 2 on bad flags; prints one JSON line.
     Health(health::HealthArgs),
+    /// Print the status of the planner services under a prefix: maps, robots (session,
+    /// plan, driving / waiting / stopped), obstacles, refusals by reason, plan queue,
+    /// Replan latency, uptime. Exit 0 when a planner answered, 1 when none did.
+    Status(status::StatusArgs),
 }
 
 /// Why a command ended badly, and the exit code it gets: 2 for flags or inputs that cannot be
@@ -79,6 +83,25 @@ fn run(command: Command) -> Result<ExitCode, Failure> {
             println!("{}", serde_json::to_string(&report).unwrap_or_else(|_| "{}".to_string()));
             Ok(if report.ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
+        Command::Status(args) => {
+            init_logging("error");
+            let (config, key, timeout) = args.query().map_err(Failure::Usage)?;
+            let (found, bad) = runtime()?.block_on(status::fetch(config, &key, timeout)).map_err(Failure::Run)?;
+            for b in &bad {
+                eprintln!("planner-service status: an unreadable reply: {b}");
+            }
+            for s in &found {
+                if args.json {
+                    println!("{}", serde_json::to_string(s).unwrap_or_else(|_| "{}".to_string()));
+                } else {
+                    print!("{}", status::render(s));
+                }
+            }
+            if found.is_empty() {
+                return Err(Failure::Run(format!("no planner answered on {key} within {timeout:?}")));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Serve(args) => {
             // Logging from RUST_LOG (default: info for nomopp, warn for zenoh).
             init_logging("info,zenoh=warn");
@@ -98,6 +121,7 @@ fn main() -> ExitCode {
         Command::Plan(_) => "plan",
         Command::Router(_) => "router",
         Command::Health(_) => "health",
+        Command::Status(_) => "status",
     };
     run(cli.command).unwrap_or_else(|f| f.exit(name))
 }

@@ -5,6 +5,7 @@ use nomopp_net::CommonArgs;
 use nomopp_proto::keys;
 use nomopp_proto::validate::Limits;
 use nomopp_service::settings::{self, Settings};
+use nomopp_service::world::Lifetimes;
 use std::time::Duration;
 
 /// Flags of `planner-service serve`. Every service setting can also come from its
@@ -70,6 +71,17 @@ pub struct ServeArgs {
     /// instead of recognising ones that patrol back and forth.
     #[arg(long, env = "NOMOPP_LINEAR_PREDICTION")]
     pub linear_prediction: bool,
+    /// A robot that sent no state for this long (seconds of the service's clock) is forgotten:
+    /// its state and its tracked plan. Meanwhile others see it standing where it last was.
+    #[arg(long, env = "NOMOPP_ROBOT_TIMEOUT_S", default_value_t = Lifetimes::default().robot_timeout.as_secs_f64())]
+    pub robot_timeout_s: f64,
+    /// An obstacle not updated for this long (seconds of the service's clock) expires.
+    #[arg(long, env = "NOMOPP_OBSTACLE_TTL_S", default_value_t = Lifetimes::default().obstacle_ttl.as_secs_f64())]
+    pub obstacle_ttl_s: f64,
+    /// A robot state or obstacle update whose stamp is more than this many seconds behind the
+    /// one held starts a new session (a restarted clock) instead of being refused as stale.
+    #[arg(long, env = "NOMOPP_SESSION_REWIND_S", default_value_t = Lifetimes::default().session_rewind_s)]
+    pub session_rewind_s: f64,
     /// Serve only these map ids (comma-separated; sharding, see the module docs) [default: every map].
     #[arg(long, env = "NOMOPP_MAPS", value_delimiter = ',')]
     pub maps: Vec<String>,
@@ -127,6 +139,11 @@ impl ServeArgs {
             },
             tracker_queue: Settings::default().tracker_queue,
             maps: settings::map_set(&self.maps)?,
+            lifetimes: Lifetimes {
+                session_rewind_s: non_negative("--session-rewind-s", self.session_rewind_s)?,
+                robot_timeout: secs("--robot-timeout-s", positive("--robot-timeout-s", self.robot_timeout_s)?)?,
+                obstacle_ttl: secs("--obstacle-ttl-s", positive("--obstacle-ttl-s", self.obstacle_ttl_s)?)?,
+            },
         };
         s.check()?;
         Ok(s)

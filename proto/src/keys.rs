@@ -51,6 +51,15 @@ pub fn alive_planner_all(prefix: &str) -> String {
     format!("{prefix}/alive/planner/*")
 }
 
+/// `{p}/status/{instance}`: a planner service's status queryable.
+pub fn status(prefix: &str, instance: &str) -> String {
+    format!("{prefix}/status/{instance}")
+}
+/// `{p}/status/*`: every planner service's status.
+pub fn status_all(prefix: &str) -> String {
+    format!("{prefix}/status/*")
+}
+
 /// Longest id accepted in a key chunk.
 pub const MAX_ID_LEN: usize = 128;
 

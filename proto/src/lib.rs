@@ -6,6 +6,7 @@
 //! - [`msg`]: the serde message types (`Map`, `Obstacle`, `RobotState`, `PlanRequest`,
 //!   `PlanResponse`, `Replan`), named as on the wire.
 //! - [`keys`]: one function per key expression, built from the prefix.
+//! - [`status`]: the planner service's status (`{p}/status/{instance}`).
 //! - [`error`]: [`ErrorCode`] and the wire [`Error`] body of every failed query.
 //! - [`validate`]: decoding with size limits, NaN/infinity refusal and angle wrapping, so
 //!   that nothing malformed gets past the boundary.
@@ -14,6 +15,7 @@
 pub mod error;
 pub mod keys;
 pub mod msg;
+pub mod status;
 pub mod validate;
 
 pub use error::{Error, ErrorCode};

@@ -79,6 +79,11 @@ pub struct RobotState {
     /// The plan it is following, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub plan_id: Option<String>,
+    /// nomopp extension: the robot's session, any token the robot keeps for as long as its
+    /// clock runs on (a simulator run, a boot). A state with another session than the one
+    /// held starts the robot afresh (docs/protocol.md, "Robot sessions").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub session: Option<String>,
 }
 
 /// Robot parameters of a [`PlanRequest`]; each is optional on the wire and defaults to the
@@ -365,6 +370,10 @@ pub struct Replan {
     /// nomopp extension: wall time the service spent deciding this Replan, seconds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub planning_time_s: Option<f64>,
+    /// nomopp extension: one per pose of `path`, the direction driven from that pose to the
+    /// next, as in [`PlanResponseExt::directions`]. Absent: every segment forward.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub directions: Option<Vec<Direction>>,
 }
 
 #[cfg(test)]

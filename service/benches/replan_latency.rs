@@ -156,7 +156,7 @@ async fn main() {
     // One world clock across the rates: stamps never go back (the service refuses stale ones).
     let mut t_base = 0.0;
     for (rate_hz, run_s, report) in [(10.0, 3.0, false), (10.0, 30.0, true), (20.0, 10.0, true), (50.0, 10.0, true), (100.0, 10.0, true)] {
-        let _ = world.tracker_stats().take();
+        let _ = world.stats().tracker.take();
         let mut decide_s: Vec<f32> = Vec::new();
         let t_start = Instant::now();
         let mut tick = 0u64;
@@ -190,7 +190,7 @@ async fn main() {
                 for r in &fleet {
                     let (x, y, i) = point_at_arc_length(&r.path, r.s);
                     let speed = if t >= r.hold_until && r.s < path_length(&r.path) { 1.0 } else { 0.0 };
-                    let st = RobotState { map_id: "wh".into(), pose: Pose::new(x, y, r.path[i].theta), speed, stamp: t, plan_id: Some(r.plan_id.clone()) };
+                    let st = RobotState { map_id: "wh".into(), pose: Pose::new(x, y, r.path[i].theta), speed, stamp: t, plan_id: Some(r.plan_id.clone()), session: None };
                     let _ = session.put(keys::robot_state(&prefix, &r.id), serde_json::to_vec(&st).unwrap()).encoding(Encoding::APPLICATION_JSON).await;
                     sent += 1;
                 }
@@ -201,8 +201,7 @@ async fn main() {
         }
         t_base = last_t + 1.0;
         tokio::time::sleep(Duration::from_millis(300)).await;
-        let stats = world.tracker_stats();
-        let (all, mut rp) = stats.take();
+        let (all, mut rp) = world.stats().tracker.take();
         if !report {
             continue;
         }
@@ -219,7 +218,7 @@ async fn main() {
             pct(&mut decide_s, 0.99),
             pct(&mut both, 0.5),
             pct(&mut both, 0.99),
-            stats.coalesced()
+            world.stats().tracker.coalesced()
         );
     }
     let _ = session.close().await;

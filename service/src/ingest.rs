@@ -2,13 +2,16 @@
 //! states) and the late-joiner fetch of maps from their publishers' queryables.
 //!
 //! Every payload is decoded and checked by `nomopp_proto::validate` under the service's
-//! [`Limits`](nomopp_proto::validate::Limits). A payload that fails is logged (`warn`, with
-//! the key and the reason) and dropped; the state from before stays. Map payloads are
+//! [`Limits`](nomopp_proto::validate::Limits). A payload that fails is counted and logged
+//! (`warn`, with the key and the reason, rate-limited: [`crate::stats::Refusals`]) and
+//! dropped; the state from before stays. A delete on a map, an obstacle or a robot's state
+//! key removes it (a robot with its tracked plan). Map payloads are
 //! decoded and their distance fields built on blocking threads, at most
 //! [`Settings::map_builders`] at once; the subscriber waits for a free builder, so a flood
 //! of maps pushes back through zenoh's bounded channel instead of queueing without end.
 use super::settings::Settings;
-use super::world::{MapVersion, World};
+use super::stats::Refusal;
+use super::world::{Arrival, MapVersion, World};
 use nomopp_planning::grid::OccupancyGrid;
 use nomopp_proto::keys;
 use nomopp_proto::validate;
@@ -35,10 +38,12 @@ impl MapLoader {
 
     /// Decodes, checks and installs one map payload; returns whether it was installed.
     pub(crate) async fn load(&self, map_id: &str, bytes: Vec<u8>) -> bool {
+        let key = keys::map(&self.settings.prefix, map_id);
+        let refusals = &self.world.stats().refusals;
         let ticket = match self.world.map_arriving(map_id) {
             Ok(t) => t,
             Err(e) => {
-                tracing::warn!(map_id, reason = %e, "map dropped");
+                refusals.refuse(e.reason(), &key, &e.to_string());
                 return false;
             }
         };
@@ -57,7 +62,7 @@ impl MapLoader {
                 match job.await {
                     Ok(Ok(v)) => Some(v),
                     Ok(Err(reason)) => {
-                        tracing::warn!(map_id, %reason, "malformed map dropped, last good version kept");
+                        refusals.refuse(Refusal::Invalid, &key, &format!("{reason} (the last good version is kept)"));
                         None
                     }
                     Err(e) => {
@@ -76,7 +81,7 @@ impl MapLoader {
             }
             Ok(()) => false,
             Err(e) => {
-                tracing::debug!(map_id, version = ticket.seq, reason = %e, "map build dropped");
+                refusals.refuse(e.reason(), &key, &format!("version {}: {e}", ticket.seq));
                 false
             }
         }
@@ -108,13 +113,13 @@ impl MapLoader {
                 Ok(sample) => {
                     let key = sample.key_expr().as_str().to_string();
                     match map_id_of(&key, &self.settings.prefix) {
-                        Some(id) if payload_fits(&sample, self.world.limits().max_payload_bytes) => {
+                        Some(id) if payload_fits(&self.world, &sample) => {
                             if self.load(&id, sample.payload().to_bytes().into_owned()).await {
                                 installed += 1;
                             }
                         }
                         Some(_) => {}
-                        None => tracing::warn!(key, "map reply on a key that is not {{p}}/maps/{{id}}: dropped"),
+                        None => self.world.stats().refusals.refuse(Refusal::BadKey, &key, "a map reply on a key that is not {p}/maps/{id}"),
                     }
                 }
                 Err(e) => {
@@ -134,10 +139,11 @@ fn map_id_of(key: &str, prefix: &str) -> Option<String> {
     keys::valid_id(rest).then(|| rest.to_string())
 }
 
-fn payload_fits(sample: &Sample, max: usize) -> bool {
-    let n = sample.payload().len();
+/// Whether a sample's payload is within `--max-payload-bytes` (a larger one is refused).
+fn payload_fits(world: &World, sample: &Sample) -> bool {
+    let (n, max) = (sample.payload().len(), world.limits().max_payload_bytes);
     if n > max {
-        tracing::warn!(key = %sample.key_expr(), bytes = n, limit = max, "oversized payload dropped");
+        world.stats().refusals.refuse(Refusal::Oversized, sample.key_expr().as_str(), &format!("{n} bytes, over the limit of {max}"));
         return false;
     }
     true
@@ -153,7 +159,7 @@ pub(crate) async fn maps_task(sub: Sub, loader: MapLoader, mut stop: watch::Rece
                 let Ok(sample) = s else { break };
                 let key = sample.key_expr().as_str().to_string();
                 let Some(map_id) = map_id_of(&key, &prefix) else {
-                    tracing::warn!(key, "map key with an invalid id: dropped");
+                    loader.world.stats().refusals.refuse(Refusal::BadKey, &key, "the map id is not a valid key chunk");
                     continue;
                 };
                 match sample.kind() {
@@ -163,7 +169,7 @@ pub(crate) async fn maps_task(sub: Sub, loader: MapLoader, mut stop: watch::Rece
                         }
                     }
                     SampleKind::Put => {
-                        if payload_fits(&sample, loader.world.limits().max_payload_bytes) {
+                        if payload_fits(&loader.world, &sample) {
                             let bytes = sample.payload().to_bytes().into_owned();
                             drop(sample);
                             loader.load(&map_id, bytes).await;
@@ -191,7 +197,7 @@ pub(crate) async fn obstacles_task(
                 let key = sample.key_expr().as_str();
                 let Some((map_id, obstacle_id)) = keys::parse_obstacle(key, &prefix)
                     .filter(|(m, o)| keys::valid_id(m) && keys::valid_id(o)) else {
-                    tracing::warn!(key, "obstacle key with invalid ids: dropped");
+                    world.stats().refusals.refuse(Refusal::BadKey, key, "not {p}/obstacles/{map_id}/{obstacle_id} with valid ids");
                     continue;
                 };
                 match sample.kind() {
@@ -199,16 +205,16 @@ pub(crate) async fn obstacles_task(
                         world.remove_obstacle(map_id, obstacle_id);
                     }
                     SampleKind::Put => {
-                        if !payload_fits(&sample, world.limits().max_payload_bytes) {
+                        if !payload_fits(&world, &sample) {
                             continue;
                         }
                         match validate::decode_obstacle(&sample.payload().to_bytes(), world.limits()) {
                             Ok(o) => {
-                                if let Err(reason) = world.put_obstacle(map_id, obstacle_id, o) {
-                                    tracing::debug!(key, %reason, "obstacle update dropped");
+                                if let Err(e) = world.put_obstacle(map_id, obstacle_id, o) {
+                                    world.stats().refusals.refuse(e.reason(), key, &e.to_string());
                                 }
                             }
-                            Err(e) => tracing::warn!(key, reason = %e.message, "malformed obstacle dropped"),
+                            Err(e) => world.stats().refusals.refuse(Refusal::Invalid, key, &e.message),
                         }
                     }
                 }
@@ -234,22 +240,30 @@ pub(crate) async fn robots_task(
                 let Ok(sample) = s else { break };
                 let key = sample.key_expr().as_str();
                 let Some(robot_id) = keys::chunk_after(key, prefix, "robots").filter(|r| keys::valid_id(r)) else {
-                    tracing::warn!(key, "robot key with an invalid id: dropped");
+                    world.stats().refusals.refuse(Refusal::BadKey, key, "the robot id is not a valid key chunk");
                     continue;
                 };
-                if sample.kind() == SampleKind::Delete || !payload_fits(&sample, world.limits().max_payload_bytes) {
+                if sample.kind() == SampleKind::Delete {
+                    if world.remove_robot(robot_id) {
+                        tracing::info!(robot_id, "robot deleted: state and tracked plan forgotten");
+                    }
+                    continue;
+                }
+                if !payload_fits(&world, &sample) {
                     continue;
                 }
                 match validate::decode_robot_state(&sample.payload().to_bytes(), world.limits()) {
                     Ok(state) if !settings.serves(&state.map_id) => {
-                        tracing::trace!(key, map_id = state.map_id, "robot state on a map this shard does not serve: dropped");
+                        // Every shard sees every robot's states (no map id in the key); the
+                        // ones on other shards' maps are counted, not logged one by one.
+                        world.stats().refusals.refuse(Refusal::NotServed, key, &format!("map {} is served by another shard", state.map_id));
                     }
-                    Ok(state) => {
-                        if let Err(reason) = world.put_robot_state(robot_id, state) {
-                            tracing::debug!(key, %reason, "robot state dropped");
-                        }
-                    }
-                    Err(e) => tracing::warn!(key, reason = %e.message, "malformed robot state dropped"),
+                    Ok(state) => match world.put_robot_state(robot_id, state) {
+                        Ok(Arrival::NewSession) => tracing::info!(robot_id, "a new session of the robot: what was held of it is replaced"),
+                        Ok(_) => {}
+                        Err(e) => world.stats().refusals.refuse(e.reason(), key, &e.to_string()),
+                    },
+                    Err(e) => world.stats().refusals.refuse(Refusal::Invalid, key, &e.message),
                 }
             }
         }

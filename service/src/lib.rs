@@ -15,7 +15,8 @@
 //! - [`workers`]: admission (`overloaded`), the running-plan cap, panics as `internal`, drain.
 //! - [`tracker`]: the thread of local replanning (the decisions are
 //!   `nomopp_planning::supervise`'s): world changes in, Replans out.
-//! - [`stats`]: the tracker's latency figures.
+//! - [`stats`]: refusals by reason, plan outcomes, the tracker's latencies and robots.
+//! - [`status`]: the status queryable and the sweeper of silent robots and stale obstacles.
 //! - [`shutdown`]: Ctrl-C / SIGTERM, the binary's stop signal.
 //! - [`router`]: a plain zenoh router for deployments (`planner-service router`).
 //! - [`health`]: the probe behind container healthchecks (`planner-service health`).
@@ -34,7 +35,9 @@
 //! 2. Late joiners: `get` on `{p}/maps/*` (publishers answer from their queryable) and load
 //!    every map that comes back, so maps put before the service started are held.
 //! 3. Declare the plan queryable, then the liveliness token `{p}/alive/planner/{instance}`:
-//!    a client that sees the token can plan at once.
+//!    a client that sees the token can plan at once. Then the tracker's thread, the status
+//!    queryable `{p}/status/{instance}` ([`status`]) and the sweeper that forgets silent
+//!    robots and stale obstacles.
 //! 4. On the stop signal: stop taking queries (queries already received are still served),
 //!    wait for every plan in flight to be answered (after [`Settings::shutdown_grace`] their
 //!    budgets are cancelled and they are answered `timeout`), stop the subscriptions,
@@ -46,6 +49,7 @@ pub mod router;
 pub mod settings;
 pub mod shutdown;
 pub mod stats;
+pub mod status;
 pub mod tracker;
 pub mod workers;
 pub mod world;
@@ -89,12 +93,13 @@ fn zerr(what: &'static str) -> impl FnOnce(zenoh::Error) -> ServiceError {
 /// [`ServiceError`] when the settings are unusable or zenoh refuses to open the session or
 /// declare an entity. Once running, nothing that arrives makes it fail.
 pub async fn run(config: zenoh::Config, settings: Settings, shutdown: impl Future<Output = ()>) -> Result<(), ServiceError> {
-    let world = Arc::new(World::new(settings.limits));
+    let world = Arc::new(World::with_lifetimes(settings.limits, settings.lifetimes));
     run_with_world(config, settings, world, shutdown).await
 }
 
 /// [`run`] on a [`World`] the caller keeps a handle to (to watch maps, robots and tracked
-/// plans from the same process: the replanner, tests). `world`'s limits are used.
+/// plans from the same process: the replanner, tests). `world`'s limits and lifetimes are
+/// used.
 ///
 /// # Errors
 /// As [`run`].
@@ -136,7 +141,7 @@ async fn serve(
     }
     let robots =
         session.declare_subscriber(keys::robot_states_all(&p)).await.map_err(zerr("declare robots subscriber"))?;
-    tasks.push(("robots", tokio::spawn(ingest::robots_task(robots, world.clone(), settings.clone(), stop_rx))));
+    tasks.push(("robots", tokio::spawn(ingest::robots_task(robots, world.clone(), settings.clone(), stop_rx.clone()))));
 
     // 2. Late joiners: maps put before we came.
     let mut fetched = 0;
@@ -158,7 +163,7 @@ async fn serve(
     // Local replanning: every world change reaches the tracker; its Replans go out here.
     let replan_session = session.clone();
     let replan_prefix = p.clone();
-    let (tracker_handle, tracker_thread) = tracker::spawn(world.clone(), settings.replan, settings.tracker_queue, world.tracker_stats(), move |r| {
+    let (tracker_handle, tracker_thread) = tracker::spawn(world.clone(), settings.replan, settings.tracker_queue, move |r| {
         let key = keys::replan(&replan_prefix, &r.robot_id);
         match serde_json::to_vec(&r) {
             Ok(bytes) => {
@@ -173,6 +178,14 @@ async fn serve(
     world.attach_tracker(Arc::new(move |t| tracker_handle.notify(t)));
 
     let pool = workers::Pool::new(settings.workers, settings.queue_depth);
+    // The status of this instance, and the sweeper that forgets what stopped arriving.
+    let status_q = session
+        .declare_queryable(keys::status(&p, &settings.instance))
+        .complete(true)
+        .await
+        .map_err(zerr("declare status queryable"))?;
+    tasks.push(("status", tokio::spawn(status::status_task(status_q, world.clone(), settings.clone(), pool.gauge(), stop_rx.clone()))));
+    tasks.push(("sweeper", tokio::spawn(status::sweep_task(world.clone(), settings.sweep_period(), stop_rx))));
     let ctx = Arc::new(plan::PlanContext::new(world.clone(), settings.clone(), session.clone(), loader));
     tokio::pin!(shutdown);
     loop {

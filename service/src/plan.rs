@@ -11,6 +11,7 @@
 //! no reply, so the shard that serves the map answers alone.
 use super::ingest::MapLoader;
 use super::settings::Settings;
+use super::stats::ServiceStats;
 use super::workers::{Admitted, JobError, Pool};
 use super::world::{MapVersion, TrackedPlan, World};
 use nomopp_planning::search::{planner_with, Budget, Problem, RobotModel};
@@ -55,7 +56,9 @@ enum Pending {
     Raw(Vec<u8>),
 }
 
-async fn send_err(query: &Query, e: &Error) {
+/// Answers `query` with `e` (counted by its code).
+async fn send_err(stats: &ServiceStats, query: &Query, e: &Error) {
+    stats.plans.failed(e.code.as_str());
     if let Err(err) = query.reply_err(e.to_json()).encoding(Encoding::APPLICATION_JSON).await {
         tracing::warn!(key = %query.key_expr(), error = %err, "reply_err failed");
     }
@@ -63,16 +66,17 @@ async fn send_err(query: &Query, e: &Error) {
 
 /// Answers `query` with `e` from a task of its own (the loop never awaits a send). `hold`
 /// keeps the admission (and so a drain on shutdown waits for this reply).
-fn reject_holding(query: Query, e: Error, hold: Option<Admitted>) {
+fn reject_holding(ctx: &PlanContext, query: Query, e: Error, hold: Option<Admitted>) {
     tracing::debug!(key = %query.key_expr(), code = %e.code, message = %e.message, "plan query refused");
+    let stats = ctx.world.stats().clone();
     tokio::spawn(async move {
-        send_err(&query, &e).await;
+        send_err(&stats, &query, &e).await;
         drop(hold);
     });
 }
 
-fn reject(query: Query, e: Error) {
-    reject_holding(query, e, None)
+fn reject(ctx: &PlanContext, query: Query, e: Error) {
+    reject_holding(ctx, query, e, None)
 }
 
 /// Handles one query of the plan queryable. Never blocks: the work goes to a spawned task.
@@ -82,7 +86,7 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
         Some(r) if keys::valid_id(r) && key.len() == ctx.settings.prefix.len() + "/plan/".len() + r.len() => {
             r.to_string()
         }
-        _ => return reject(query, Error::invalid(format!("key {key} does not end in a valid robot id"))),
+        _ => return reject(ctx, query, Error::invalid(format!("key {key} does not end in a valid robot id"))),
     };
     let Some(admitted) = pool.try_admit() else {
         let e = Error::new(
@@ -94,7 +98,7 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
                 ctx.settings.queue_depth
             ),
         );
-        return reject(query, e);
+        return reject(ctx, query, e);
     };
     let limits = ctx.world.limits();
     let body = match query.payload() {
@@ -116,7 +120,7 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
     };
     let pending = match body {
         Ok(p) => p,
-        Err(e) => return reject_holding(query, e, Some(admitted)),
+        Err(e) => return reject_holding(ctx, query, e, Some(admitted)),
     };
     if let Pending::Decoded(req, _) = &pending {
         if !ctx.settings.serves(&req.base.map_id) {
@@ -133,6 +137,7 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
         match outcome {
             Ok(None) => tracing::trace!(key = %query.key_expr(), "plan query for a map this shard does not serve: left to the others"),
             Ok(Some(resp)) => {
+                ctx.world.stats().plans.answered();
                 let body = serde_json::to_vec(&resp).unwrap_or_default();
                 if let Err(err) = query.reply(query.key_expr().clone(), body).encoding(Encoding::APPLICATION_JSON).await {
                     tracing::warn!(key = %query.key_expr(), error = %err, "reply failed");
@@ -146,7 +151,7 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
                 } else {
                     tracing::debug!(key = %query.key_expr(), code = %e.code, message = %e.message, "plan failed");
                 }
-                send_err(&query, &e).await;
+                send_err(ctx.world.stats(), &query, &e).await;
             }
         }
         drop(query);

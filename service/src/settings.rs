@@ -42,6 +42,9 @@ pub struct Settings {
     /// Sharding: the map ids this instance serves (sorted, no duplicates); `None`, every map.
     /// See the "Sharding" section of [`crate`].
     pub maps: Option<Vec<String>>,
+    /// Robot sessions, the robot timeout and the obstacle time to live
+    /// ([`crate::world::Lifetimes`], documented defaults).
+    pub lifetimes: crate::world::Lifetimes,
 }
 
 /// The served-map set from `--maps` values: `None` when there is no id (every map; empty
@@ -99,11 +102,18 @@ impl Default for Settings {
             replan: nomopp_planning::replan::ReplanParams::default(),
             tracker_queue: 4096,
             maps: None,
+            lifetimes: crate::world::Lifetimes::default(),
         }
     }
 }
 
 impl Settings {
+    /// How often silent robots and stale obstacles are looked for: a tenth of the shorter of
+    /// the two lifetimes, between 50 ms and 1 s.
+    pub fn sweep_period(&self) -> Duration {
+        (self.lifetimes.robot_timeout.min(self.lifetimes.obstacle_ttl) / 10).clamp(Duration::from_millis(50), Duration::from_secs(1))
+    }
+
     /// The time limit a request gets: its own, clamped to the ceiling, else the default.
     pub fn time_limit_for(&self, requested_s: Option<f64>) -> f64 {
         requested_s.unwrap_or(self.default_time_limit_s).min(self.max_time_limit_s)
@@ -161,6 +171,13 @@ impl Settings {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("{name} must be positive and finite, got {v}"));
             }
+        }
+        let l = &self.lifetimes;
+        if !(l.session_rewind_s.is_finite() && l.session_rewind_s >= 0.0) {
+            return Err(format!("the session rewind must be a non-negative number of seconds, got {}", l.session_rewind_s));
+        }
+        if l.robot_timeout.is_zero() || l.obstacle_ttl.is_zero() {
+            return Err("the robot timeout and the obstacle time to live must be positive".into());
         }
         Ok(())
     }

@@ -2,7 +2,7 @@
 //! own, fed by a bounded queue of [`Trigger`]s from the world, so the subscribers never wait
 //! for it. The decisions are [`nomopp_planning::supervise::Tracker`]'s; this module owns the
 //! queue, the coalescing of duplicate triggers, the latency figures and panic isolation.
-use crate::stats::TrackerStats;
+use crate::stats::{Refusal, ServiceStats};
 use crate::world::World;
 use nomopp_planning::replan::ReplanParams;
 use nomopp_planning::supervise::{Clock, SystemClock, Tracker, Trigger};
@@ -14,22 +14,26 @@ use std::sync::Arc;
 pub struct TrackerHandle {
     tx: tokio::sync::mpsc::Sender<(Trigger, f64)>,
     clock: SystemClock,
-    stats: Arc<TrackerStats>,
+    stats: Arc<ServiceStats>,
 }
 
 impl TrackerHandle {
     /// Queues a trigger, stamped with the service clock for the latency figures. A full
-    /// queue drops it with a warning, counted in [`TrackerStats::dropped`]: the next update of
+    /// queue drops it, counted (refusal `tracker_queue_full`) and logged: the next update of
     /// the same robot or map triggers the same examination, so nothing is lost for long.
     pub fn notify(&self, trigger: Trigger) {
         if let Err(e) = self.tx.try_send((trigger, self.clock.now_s())) {
-            let n = self.stats.count_dropped();
-            if n.is_power_of_two() {
-                tracing::warn!(error = %e, dropped = n, "tracker queue full, trigger dropped");
-            }
+            self.stats.tracker.count_dropped();
+            let what = match e {
+                tokio::sync::mpsc::error::TrySendError::Full((t, _)) | tokio::sync::mpsc::error::TrySendError::Closed((t, _)) => t,
+            };
+            self.stats.refusals.refuse(Refusal::TrackerQueueFull, &format!("{what:?}"), "the tracker's queue is full");
         }
     }
 }
+
+/// Service seconds between two updates of the robots' summaries in the status.
+const SUMMARY_EVERY_S: f64 = 0.1;
 
 /// Runs a [`Tracker`] on a thread of its own, reading `world`. Each Replan it produces is
 /// passed to `publish` (which puts it on zenoh). The thread ends when every
@@ -41,14 +45,16 @@ pub fn spawn(
     world: Arc<World>,
     params: ReplanParams,
     queue: usize,
-    stats: Arc<TrackerStats>,
     mut publish: impl FnMut(Replan) + Send + 'static,
 ) -> std::io::Result<(TrackerHandle, std::thread::JoinHandle<()>)> {
+    let all = world.stats().clone();
     let (tx, mut rx) = tokio::sync::mpsc::channel::<(Trigger, f64)>(queue.max(1));
     let clock = SystemClock::new();
-    let handle = TrackerHandle { tx, clock, stats: stats.clone() };
+    let handle = TrackerHandle { tx, clock, stats: all.clone() };
     let thread = std::thread::Builder::new().name("nomopp-tracker".into()).spawn(move || {
+        let stats = &all.tracker;
         let mut tracker = Tracker::new(params, Arc::new(clock));
+        let mut summarised_s = f64::NEG_INFINITY;
         while let Some(first) = rx.blocking_recv() {
             // Coalesce a burst: identical triggers queued behind each other are handled once.
             let mut batch = vec![first];
@@ -83,6 +89,12 @@ pub fn spawn(
                 if replans == 0 {
                     stats.record(clock.now_s() - arrived_s, false);
                 }
+            }
+            // What each robot is doing, for the status: whenever the queue runs dry, else at
+            // most 10 times a second.
+            if rx.is_empty() || clock.now_s() - summarised_s >= SUMMARY_EVERY_S {
+                summarised_s = clock.now_s();
+                stats.set_robots(tracker.summaries());
             }
         }
     })?;

@@ -19,11 +19,34 @@ use tokio::sync::{mpsc, OwnedSemaphorePermit, Semaphore};
 /// The pool. See the module docs.
 #[derive(Debug)]
 pub struct Pool {
+    workers: usize,
+    capacity: usize,
     admission: Arc<Semaphore>,
     running: Arc<Semaphore>,
     cancel: Arc<AtomicBool>,
     done_tx: Option<mpsc::Sender<()>>,
     done_rx: mpsc::Receiver<()>,
+}
+
+/// How full a [`Pool`] is: cheap to clone, read at any time.
+#[derive(Debug, Clone)]
+pub struct PoolGauge {
+    admission: Arc<Semaphore>,
+    running: Arc<Semaphore>,
+    capacity: usize,
+    workers: usize,
+}
+
+impl PoolGauge {
+    /// Plans running now.
+    pub fn running(&self) -> usize {
+        self.workers.saturating_sub(self.running.available_permits())
+    }
+
+    /// Plans admitted and waiting for a worker.
+    pub fn queued(&self) -> usize {
+        self.capacity.saturating_sub(self.admission.available_permits()).saturating_sub(self.running())
+    }
 }
 
 /// A plan admitted to the pool; dropping it frees its admission slot.
@@ -52,6 +75,8 @@ impl Pool {
         let workers = workers.max(1);
         let (done_tx, done_rx) = mpsc::channel(1);
         Pool {
+            workers,
+            capacity: workers + queue_depth,
             admission: Arc::new(Semaphore::new(workers + queue_depth)),
             running: Arc::new(Semaphore::new(workers)),
             cancel: Arc::new(AtomicBool::new(false)),
@@ -71,6 +96,11 @@ impl Pool {
     /// Jobs admitted now (running or waiting).
     pub fn admitted(&self, capacity: usize) -> usize {
         capacity.saturating_sub(self.admission.available_permits())
+    }
+
+    /// A reading of how full the pool is, for the status.
+    pub fn gauge(&self) -> PoolGauge {
+        PoolGauge { admission: self.admission.clone(), running: self.running.clone(), capacity: self.capacity, workers: self.workers }
     }
 
     /// Stops admitting, waits up to `grace` for every admitted job, then sets the cancel flag

@@ -354,6 +354,10 @@ impl Sim {
         let dt = spec.step_s;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let jit = spec.jitter;
+        // Each run is a session of its robots (docs/protocol.md, "Robot sessions"): the
+        // process id, the wall clock and the run make it unique to this run.
+        let started_ms = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_millis());
+        let run_session = format!("sim-{}-{started_ms}-{run}", std::process::id());
 
         // Robots, with start jitter that keeps the disc free.
         let mut robots: Vec<SimRobot> = spec
@@ -623,6 +627,7 @@ impl Sim {
                         speed: r.car.speed,
                         stamp: self.epoch + t,
                         plan_id: r.follower.as_ref().map(|f| f.plan_id.clone()),
+                        session: Some(run_session.clone()),
                     };
                     r.trace.travelled.push((r.car.pose.x, r.car.pose.y));
                     self.put_json(&keys::robot_state(&self.opts.prefix, &r.spec.id), &state).await;

@@ -428,6 +428,7 @@ mod tests {
             path: vec![],
             wait_s: None,
             planning_time_s: None,
+            directions: None,
         }
     }
 

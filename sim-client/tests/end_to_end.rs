@@ -2,7 +2,7 @@
 //! ports, a timeout on every await) and the simulator's library API against it.
 use nomopp_proto::msg::Point;
 use nomopp_planning::grid::OccupancyGrid;
-use nomopp_service::{Settings};
+use nomopp_service::Settings;
 use sim_client::scenario::{Jitter, MapSpec, Motion, ObstacleSpec, PoseSpec, RobotSpec, ScenarioFile};
 use sim_client::{run_scenario, RunConfig, Scenario, SimOptions};
 use std::future::IntoFuture;
@@ -171,8 +171,20 @@ async fn the_simulator_waits_for_a_planner_that_starts_late() {
     let cfg = run_config(&p, 1);
     let s2 = session.clone();
     let sim = tokio::spawn(async move { run_scenario(s2, sc, &cfg).await });
-    tokio::time::sleep(Duration::from_millis(1500)).await;
-    assert!(!sim.is_finished());
+    // The simulator is up (its map publisher answers) and, with no planner, still waits.
+    let map_key = format!("{p}/maps/late");
+    within("the simulator's map", async {
+        loop {
+            if let Ok(replies) = session.get(&map_key).await {
+                if replies.recv_async().await.is_ok() {
+                    return;
+                }
+            }
+            tokio::task::yield_now().await;
+        }
+    })
+    .await;
+    assert!(!sim.is_finished(), "the simulator gave up with no planner instead of waiting");
     let planner = Planner::start(&p, free_port(), &[sim_port]);
     let (report, _) = within("late run", sim).await.unwrap().unwrap();
     assert_eq!(report.success_rate, 1.0, "{:#?}", report.per_run);
@@ -209,11 +221,20 @@ async fn robots_stop_when_the_planner_goes_and_resume_when_it_is_back() {
     // Slow enough (5x) that the planner's absence spans many simulated seconds.
     let mut cfg = run_config(&p, 1);
     cfg.sim.speedup = 5.0;
+    let states = within("state subscriber", session.declare_subscriber(format!("{p}/robots/r1/state"))).await.unwrap();
+    let speed = |s: zenoh::sample::Sample| serde_json::from_slice::<nomopp_proto::msg::RobotState>(&s.payload().to_bytes()).unwrap().speed;
     let s2 = session.clone();
     let sim = tokio::spawn(async move { run_scenario(s2, sc, &cfg).await });
-    tokio::time::sleep(Duration::from_millis(700)).await;
+    // The robot drives on its plan; the planner goes away; the robot comes to a standstill.
+    within("the robot drives", async {
+        while speed(states.recv_async().await.unwrap()) < 0.5 {}
+    })
+    .await;
     first.stop().await;
-    tokio::time::sleep(Duration::from_millis(600)).await;
+    within("the robot stands still without a planner", async {
+        while speed(states.recv_async().await.unwrap()) > 0.0 {}
+    })
+    .await;
     assert!(!sim.is_finished());
     let second = Planner::start(&p, free_port(), &[sim_port]);
     let (report, trace) = within("run across a planner restart", sim).await.unwrap().unwrap();

@@ -130,7 +130,7 @@ impl Harness {
 
     /// Starts the service with its own zenoh `config` (listening on `port`).
     pub async fn start_with(settings: Settings, config: zenoh::Config, port: u16) -> Harness {
-        let world = Arc::new(World::new(settings.limits));
+        let world = Arc::new(World::with_lifetimes(settings.limits, settings.lifetimes));
         let (tx, rx) = oneshot::channel::<()>();
         let task = tokio::spawn(nomopp_service::run_with_world(config, settings.clone(), world.clone(), async move {
             let _ = rx.await;
@@ -197,6 +197,36 @@ impl Harness {
             }
         })
         .await
+    }
+
+    /// Waits until `pred` holds of the service's world (checked whenever the world changes,
+    /// and every 5 ms for what the tracker and the counters keep beside it).
+    pub async fn settle(&self, what: &str, pred: impl Fn(&World) -> bool) {
+        let mut changes = self.world.changes();
+        within(what, async {
+            while !pred(&self.world) {
+                let _ = tokio::time::timeout(Duration::from_millis(5), changes.changed()).await;
+            }
+        })
+        .await
+    }
+
+    /// Waits until the tracker has examined robot `robot_id`'s state of `stamp` (or a later
+    /// one): its decision on it, and any Replan it brought, are out.
+    pub async fn examined(&self, robot_id: &str, stamp: f64) {
+        self.settle(&format!("the tracker examines {robot_id}'s state of {stamp}"), |w| {
+            w.stats().tracker.robots().iter().any(|r| r.robot_id == robot_id && r.examined_stamp.is_some_and(|s| s >= stamp))
+        })
+        .await
+    }
+
+    /// The service's status, from a get on `{p}/status/{instance}` (the contract's way).
+    pub async fn status(&self) -> nomopp_proto::status::Status {
+        let key = keys::status(self.prefix(), &self.settings.instance);
+        let replies = within("status get", self.client.get(&key).timeout(Duration::from_secs(10))).await.expect("status get");
+        let reply = within("status reply", replies.recv_async()).await.expect("no status reply");
+        let sample = reply.result().expect("status is answered with a sample");
+        serde_json::from_slice(&sample.payload().to_bytes()).expect("Status JSON")
     }
 
     /// Sends a plan query with `body` for `robot_id` and returns its one reply.

@@ -21,7 +21,7 @@ async fn put_json(h: &Harness, key: String, v: &impl serde::Serialize) {
 }
 
 async fn state(h: &Harness, robot: &str, plan: &PlanResponse, pose: Pose, speed: f64, stamp: f64) {
-    let s = RobotState { map_id: plan.map_id.clone(), pose, speed, stamp, plan_id: Some(plan.plan_id.clone()) };
+    let s = RobotState { map_id: plan.map_id.clone(), pose, speed, stamp, plan_id: Some(plan.plan_id.clone()), session: None };
     put_json(h, keys::robot_state(h.prefix(), robot), &s).await;
 }
 
@@ -31,6 +31,12 @@ async fn obstacle(h: &Harness, map: &str, id: &str, o: Obstacle) {
 
 async fn replans(h: &Harness, robot: &str) -> Subscriber<FifoChannelHandler<Sample>> {
     within("replan subscriber", h.client.declare_subscriber(keys::replan(h.prefix(), robot))).await.unwrap()
+}
+
+/// A Replan already received, if any (call it once the tracker has examined what could
+/// have brought one: it is published before the examination ends).
+fn try_replan(sub: &Subscriber<FifoChannelHandler<Sample>>) -> Option<Replan> {
+    sub.try_recv().ok().flatten().map(|s| serde_json::from_slice(&s.payload().to_bytes()).expect("Replan JSON"))
 }
 
 /// The next Replan, or None if none comes within `wait`.
@@ -92,11 +98,13 @@ async fn far_parallel_obstacle_is_quiet_and_a_dropped_box_gets_a_detour() {
     // An obstacle 3 m to the side driving alongside: nothing may be pushed.
     let side = Obstacle { x: 2.0, y: 9.0, radius: 0.4, vx: 1.0, vy: 0.0, stamp: 0.0 };
     obstacle(&h, "floor", "side", side).await;
+    h.settle("the side obstacle is held", |w| w.obstacle("floor", "side").is_some()).await;
     for k in 0..5 {
         let t = k as f64 * 0.1;
         state(&h, "r1", &plan, Pose::new(2.0 + t, 6.0, 0.0), 1.0, t).await;
     }
-    assert_eq!(next_replan(&sub, Duration::from_millis(800)).await, None, "spurious replan");
+    h.examined("r1", 0.4).await;
+    assert_eq!(try_replan(&sub), None, "spurious replan");
     // A box dropped on the path 8 m ahead: one follow around it.
     let box_ = Obstacle { x: 10.5, y: 6.0, radius: 0.5, vx: 0.0, vy: 0.0, stamp: 0.5 };
     obstacle(&h, "floor", "box", box_).await;
@@ -187,7 +195,10 @@ async fn an_obstacle_outside_the_field_of_view_counts_only_once_seen() {
     let sub = replans(&h, "r1").await;
     state(&h, "r1", &plan, path[0], 1.0, 0.0).await;
     obstacle(&h, "floor", "box", box_).await;
-    assert_eq!(next_replan(&sub, Duration::from_millis(800)).await, None, "acted on an obstacle it cannot see");
+    h.settle("the box is held", |w| w.obstacle("floor", "box").is_some()).await;
+    state(&h, "r1", &plan, path[0], 1.0, 0.01).await;
+    h.examined("r1", 0.01).await;
+    assert_eq!(try_replan(&sub), None, "acted on an obstacle it cannot see");
     // Drive on to where it is in view: now it counts.
     let mut s = 0.0;
     for w in path[..=seen_at].windows(2) {
@@ -207,16 +218,22 @@ async fn stale_and_out_of_order_updates_are_ignored() {
     let sub = replans(&h, "r1").await;
     state(&h, "r1", &plan, plan.path[0], 1.0, 5.0).await;
     // The newest report of "o" puts it far away; an older one (stamp 1) would put it on the path.
+    // Half a second older (within the session rewind): a late message, not a new run.
     obstacle(&h, "floor", "o", Obstacle { x: 20.0, y: 11.0, radius: 0.3, vx: 0.0, vy: 0.0, stamp: 5.0 }).await;
-    obstacle(&h, "floor", "o", Obstacle { x: 9.0, y: 6.0, radius: 0.5, vx: 0.0, vy: 0.0, stamp: 1.0 }).await;
-    assert_eq!(next_replan(&sub, Duration::from_millis(800)).await, None, "an older obstacle update was applied");
+    obstacle(&h, "floor", "o", Obstacle { x: 9.0, y: 6.0, radius: 0.5, vx: 0.0, vy: 0.0, stamp: 4.5 }).await;
+    let stale = |w: &nomopp_service::World| w.stats().refusals.count(nomopp_service::stats::Refusal::Stale);
+    h.settle("the older obstacle update is refused as stale", |w| stale(w) == 1).await;
+    state(&h, "r1", &plan, plan.path[0], 1.0, 5.1).await;
+    h.examined("r1", 5.1).await;
+    assert_eq!(try_replan(&sub), None, "an older obstacle update was applied");
     let held = h.world.obstacles("floor");
     assert_eq!(held.len(), 1);
     assert_eq!(held[0].1.stamp, 5.0);
-    // An older robot state is ignored too.
-    state(&h, "r1", &plan, Pose::new(2.0, 6.0, 0.0), 1.0, 3.0).await;
-    tokio::time::sleep(Duration::from_millis(200)).await;
-    assert_eq!(h.world.robot_state("r1").map(|s| s.stamp), Some(5.0));
+    // An older robot state of the same session is ignored too, and counted.
+    state(&h, "r1", &plan, Pose::new(2.0, 6.0, 0.0), 1.0, 4.8).await;
+    h.settle("the older robot state is refused as stale", |w| stale(w) == 2).await;
+    assert_eq!(h.world.robot_state("r1").map(|s| s.stamp), Some(5.1));
+    assert_eq!(h.status().await.refused["stale"], 2);
     h.stop().await.unwrap();
 }
 
@@ -237,7 +254,8 @@ async fn two_robots_crossing_get_one_resolution_by_priority() {
     let r2 = next_replan(&sub2, Duration::from_secs(10)).await.expect("r2 (greater id) yields");
     assert!(matches!(r2.action, ReplanAction::Follow | ReplanAction::Wait), "{r2:?}");
     assert_eq!(r2.reason.obstacle_id.as_deref(), Some("r1"));
-    assert_eq!(next_replan(&sub1, Duration::from_millis(500)).await, None, "r1 has priority and keeps its path");
+    h.examined("r1", 0.0).await;
+    assert_eq!(try_replan(&sub1), None, "r1 has priority and keeps its path");
     h.stop().await.unwrap();
 }
 

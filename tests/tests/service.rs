@@ -479,10 +479,12 @@ async fn a_late_joining_service_gets_maps_from_their_publishers() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn shutdown_answers_plans_in_flight_then_drops_the_token() {
-    let s = settings("shutdown");
+    let mut s = settings("shutdown");
+    // A plan that runs past the grace period is cancelled and answered `timeout`.
+    s.shutdown_grace = Duration::from_millis(300);
     let (prefix, instance) = (s.prefix.clone(), s.instance.clone());
     let mut h = Harness::start(s).await;
-    h.put_map("trap", &trap_map()).await;
+    h.put_map("sealed", &sealed_map()).await;
     let alive = within(
         "liveliness subscriber",
         h.client.liveliness().declare_subscriber(keys::alive_planner_all(&prefix)).history(true),
@@ -492,17 +494,24 @@ async fn shutdown_answers_plans_in_flight_then_drops_the_token() {
     let first = within("token", alive.recv_async()).await.unwrap();
     assert_eq!((first.kind(), first.key_expr().as_str()), (SampleKind::Put, keys::alive_planner(&prefix, &instance).as_str()));
 
-    // A slow plan, then a map put behind it on the same link: once the map is in, the query
-    // has reached the service.
-    let sent = send_plan(&h.client, &prefix, "r1", serde_json::to_vec(&slow_request(0.5)).unwrap()).await;
+    // An RRT for the sealed corner with a 5 s limit (it cannot find a path, so only its
+    // budget ends it), then a map put behind it on the same link: once the map is in, the
+    // query has reached the service.
+    let mut slow = request("sealed", "rrt", (1.0, 1.0, 0.0), (97.5, 97.5, 0.0));
+    slow["time_limit_s"] = json!(5.0);
+    let sent = send_plan(&h.client, &prefix, "r1", serde_json::to_vec(&slow).unwrap()).await;
     let in_flight = tokio::spawn(sent.reply());
     h.put_map("after", &open_map(4, 4, 1.0)).await;
+    within("the plan is running", async {
+        while h.status().await.plans.running == 0 {
+            tokio::task::yield_now().await;
+        }
+    })
+    .await;
     h.signal_stop();
 
-    match within("plan in flight", in_flight).await.unwrap() {
-        Ok(_) => {}
-        Err(e) => assert_eq!(e.code, ErrorCode::Timeout, "{e}"),
-    }
+    let answer = within("plan in flight", in_flight).await.unwrap();
+    assert_eq!(answer.map(|_| ()).map_err(|e| e.code), Err(ErrorCode::Timeout), "cancelled at the end of the grace period");
     let gone = within("token removed", alive.recv_async()).await.unwrap();
     assert_eq!((gone.kind(), gone.key_expr().as_str()), (SampleKind::Delete, keys::alive_planner(&prefix, &instance).as_str()));
     // After the stop, nobody answers plans any more: zero replies, at once.

@@ -42,6 +42,7 @@ pub mod watch;
 pub use clock::{Clock, ManualClock, StateClock, SystemClock};
 pub use view::{MapVersion, TrackedPlan, Trigger, WorldView};
 
+
 use crate::collision::Env;
 use crate::geom::Pose;
 use crate::patrol::PatrolTrack;
@@ -74,6 +75,54 @@ const MAX_LAG_S: f64 = 2.0;
 /// World seconds a robot's predicted sweep is trusted past its horizon: its next state
 /// (10 Hz) brings a full examination long before the sweep runs out.
 const SWEEP_SLACK_S: f64 = 1.0;
+
+/// What a watched robot is doing, as the service's status reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Activity {
+    /// Following its path.
+    Driving,
+    /// Told to wait.
+    Waiting,
+    /// Told to stop.
+    Stopped,
+}
+
+impl Activity {
+    /// The name on the wire.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Activity::Driving => "driving",
+            Activity::Waiting => "waiting",
+            Activity::Stopped => "stopped",
+        }
+    }
+}
+
+/// One watched robot as the tracker sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotSummary {
+    /// The robot.
+    pub robot_id: String,
+    /// The plan it follows.
+    pub plan_id: String,
+    /// The map.
+    pub map_id: String,
+    /// The current revision of its path.
+    pub revision: u32,
+    /// What it is doing.
+    pub activity: Activity,
+    /// Path length from its last known progress to the goal, metres.
+    pub remaining_m: f64,
+    /// Replans sent for this plan: follow, wait, stop.
+    pub follows: u32,
+    /// `wait` Replans sent.
+    pub waits: u32,
+    /// `stop` Replans sent.
+    pub stops: u32,
+    /// The stamp of the latest state of the robot the tracker has examined (its decision
+    /// on that state, and any Replan from it, are out).
+    pub examined_stamp: Option<f64>,
+}
 
 /// The watcher of tracked plans.
 #[derive(Debug)]
@@ -116,6 +165,32 @@ impl Tracker {
     /// The watch of a robot, if its plan is watched.
     pub fn watch(&self, robot_id: &str) -> Option<&Watch> {
         self.watches.get(robot_id)
+    }
+
+    /// Every watched robot, sorted by id.
+    pub fn summaries(&self) -> Vec<RobotSummary> {
+        let mut v: Vec<RobotSummary> = self
+            .watches
+            .iter()
+            .map(|(id, w)| RobotSummary {
+                robot_id: id.clone(),
+                plan_id: w.plan_id.clone(),
+                map_id: w.map_id.clone(),
+                revision: w.revision,
+                activity: match w.hold {
+                    Hold::None => Activity::Driving,
+                    Hold::Waiting(_) => Activity::Waiting,
+                    Hold::Stopped(_) => Activity::Stopped,
+                },
+                remaining_m: w.arc.last().copied().unwrap_or(0.0) - w.arc.get(w.progress_index).copied().unwrap_or(0.0),
+                follows: w.sent.0,
+                waits: w.sent.1,
+                stops: w.sent.2,
+                examined_stamp: w.examined_stamp,
+            })
+            .collect();
+        v.sort_by(|a, b| a.robot_id.cmp(&b.robot_id));
+        v
     }
 
     /// World seconds from robot `id`'s last state to when a Replan decided now reaches it.
@@ -226,6 +301,7 @@ impl Tracker {
         let (_, progress, _) = project_onto_measured(&watch.path, &watch.arc, state.pose.x, state.pose.y, watch.progress_index);
         if let Some(w) = self.watches.get_mut(id) {
             w.progress_index = progress;
+            w.examined_stamp = Some(state.stamp);
         }
         // A new map version: re-check the rest of the path on it, replan to the goal if blocked.
         if map_changed && map.version != watch.map_version {

@@ -24,7 +24,16 @@ pub fn yields_to(robot: &str, other: &str) -> bool {
     robot > other
 }
 
+/// Seconds of the service's clock without a state after which a robot counts as silent.
+pub const SILENT_AFTER_S: f64 = 1.0;
+
 impl Tracker {
+    /// Whether robot `id` has sent no state for [`SILENT_AFTER_S`] (a robot never heard from
+    /// since its plan was tracked is not silent: it has no state to stand at).
+    pub(crate) fn is_silent(&self, id: &str) -> bool {
+        self.clocks.get(id).is_some_and(|c| self.clock.now_s() - c.last_at_s > SILENT_AFTER_S)
+    }
+
     /// Adds an obstacle's update to its track (or drops the track with the obstacle).
     pub(crate) fn observe_obstacle(&mut self, world: &dyn WorldView, map_id: &str, oid: &str) {
         let Some(o) = world.obstacle(map_id, oid) else {
@@ -84,6 +93,16 @@ impl Tracker {
         for plan in others {
             let other = &plan.robot_id;
             if other.as_str() == id || plan.map_id != map_id {
+                continue;
+            }
+            // A robot that has gone silent is not predicted along its plan, whatever its
+            // priority: it stands where it was last seen until it reports again (or the
+            // service forgets it).
+            if self.is_silent(other) {
+                if let Some(st) = world.robot_state(other) {
+                    let radius = nomopp_proto::msg::RobotParams::radius_m(&plan.robot);
+                    movers.push(Mover { id: other.clone(), trajectory: Trajectory::stationary(st.pose.x, st.pose.y, radius), needs_sensing: false });
+                }
                 continue;
             }
             if yields_to(other, id) {

@@ -124,6 +124,11 @@ impl Tracker {
         let (plan_id, revision) = match self.watches.get_mut(id) {
             Some(w) => {
                 w.revision += 1;
+                match d.action {
+                    ReplanAction::Follow => w.sent.0 += 1,
+                    ReplanAction::Wait => w.sent.1 += 1,
+                    ReplanAction::Stop => w.sent.2 += 1,
+                }
                 (w.plan_id.clone(), w.revision)
             }
             None => (String::new(), 0),
@@ -140,6 +145,7 @@ impl Tracker {
             path: d.path,
             wait_s: d.wait_s,
             planning_time_s: None,
+            directions: None,
         }
     }
 }

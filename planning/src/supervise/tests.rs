@@ -92,7 +92,7 @@ fn world_with_robot(path: &[Pose]) -> TestWorld {
 }
 
 fn state(x: f64, stamp: f64) -> RobotState {
-    RobotState { map_id: "floor".into(), pose: Pose::new(x, 6.0, 0.0), speed: 1.0, stamp, plan_id: Some("p1".into()) }
+    RobotState { map_id: "floor".into(), pose: Pose::new(x, 6.0, 0.0), speed: 1.0, stamp, plan_id: Some("p1".into()), session: None }
 }
 
 fn straight() -> Vec<Pose> {
@@ -191,7 +191,7 @@ fn two_robots_crossing_resolve_by_priority() {
     let down: Vec<Pose> = (0..=110).map(|i| Pose::new(8.0, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
     track(&world, "r2", "p2", "floor", &down);
     world.put_robot_state("r1", state(2.0, 0.0));
-    world.put_robot_state("r2", RobotState { map_id: "floor".into(), pose: down[0], speed: 1.0, stamp: 0.0, plan_id: Some("p2".into()) });
+    world.put_robot_state("r2", RobotState { map_id: "floor".into(), pose: down[0], speed: 1.0, stamp: 0.0, plan_id: Some("p2".into()), session: None });
     let mut t = tracker(ReplanParams::default());
     // Message order must not matter: r2's state first, then r1's.
     let mut out = t.handle(&world, &Trigger::RobotState("r2".into()));
@@ -210,7 +210,7 @@ fn a_robot_that_yields_is_avoided_once_it_has_stopped_in_the_way() {
     // r2 (yields to r1) stands on r1's path at x = 8, across it.
     let down: Vec<Pose> = (0..=110).map(|i| Pose::new(8.0, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
     track(&world, "r2", "p2", "floor", &down);
-    let r2_state = RobotState { map_id: "floor".into(), pose: down[60], speed: 0.0, stamp: 0.0, plan_id: Some("p2".into()) };
+    let r2_state = RobotState { map_id: "floor".into(), pose: down[60], speed: 0.0, stamp: 0.0, plan_id: Some("p2".into()), session: None };
     world.put_robot_state("r2", r2_state);
     world.put_robot_state("r1", state(2.0, 0.0));
     let mut t = tracker(ReplanParams::default());
@@ -253,7 +253,7 @@ fn corridor_with_robot() -> (TestWorld, Vec<Pose>) {
 fn a_stopped_robot_resumes_when_the_way_clears() {
     // A box in the corridor leaves no detour and nothing to wait for.
     let (world, path) = corridor_with_robot();
-    let st = |stamp: f64| RobotState { map_id: "corridor".into(), pose: path[0], speed: 1.0, stamp, plan_id: None };
+    let st = |stamp: f64| RobotState { map_id: "corridor".into(), pose: path[0], speed: 1.0, stamp, plan_id: None, session: None };
     world.put_robot_state("r1", st(0.0));
     world.put_obstacle("corridor", "box", Obstacle { x: 10.0, y: 2.0, radius: 0.4, vx: 0.0, vy: 0.0, stamp: 0.0 });
     let mut t = tracker(ReplanParams::default());
@@ -278,7 +278,7 @@ fn a_stopped_robot_resumes_when_the_way_clears() {
 #[test]
 fn a_stop_against_a_blocker_that_stands_still_is_not_searched_again_and_again() {
     let (world, path) = corridor_with_robot();
-    let st = |stamp: f64| RobotState { map_id: "corridor".into(), pose: path[0], speed: 0.0, stamp, plan_id: None };
+    let st = |stamp: f64| RobotState { map_id: "corridor".into(), pose: path[0], speed: 0.0, stamp, plan_id: None, session: None };
     let boxed = |x: f64, stamp: f64| Obstacle { x, y: 2.0, radius: 0.4, vx: 0.0, vy: 0.0, stamp };
     world.put_robot_state("r1", st(0.0));
     world.put_obstacle("corridor", "box", boxed(10.0, 0.0));
@@ -303,4 +303,34 @@ fn a_stop_against_a_blocker_that_stands_still_is_not_searched_again_and_again() 
     world.put_robot_state("r1", st(2.6));
     assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
     assert_eq!(t.decisions(), after_stop + 2, "a blocker that moved did not bring a re-decision");
+}
+
+#[test]
+fn a_robot_gone_silent_stands_where_it_was_last_seen() {
+    let path = straight();
+    let world = world_with_robot(&path);
+    // r0 (priority over r1) drives the same lane 8 m ahead at r1's speed: never in the way.
+    let ahead: Vec<Pose> = (0..=170).map(|i| Pose::new(10.0 + i as f64 * 0.1, 6.0, 0.0)).collect();
+    track(&world, "r0", "p0", "floor", &ahead);
+    let clock = Arc::new(ManualClock::at(0.0));
+    let mut t = Tracker::new(ReplanParams::default(), clock.clone());
+    world.put_robot_state("r0", RobotState { map_id: "floor".into(), pose: ahead[0], speed: 1.0, stamp: 0.0, plan_id: Some("p0".into()), session: None });
+    assert!(t.handle(&world, &Trigger::RobotState("r0".into())).is_empty());
+    world.put_robot_state("r1", state(2.0, 0.0));
+    assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty(), "r0 drives away ahead of r1");
+    // r0 falls silent: after SILENT_AFTER_S of the service's clock it is a standing disc.
+    clock.advance(movers::SILENT_AFTER_S * 0.5);
+    world.put_robot_state("r1", state(2.1, 0.1));
+    assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty(), "not silent yet");
+    clock.advance(movers::SILENT_AFTER_S);
+    world.put_robot_state("r1", state(2.2, 0.2));
+    let out = t.handle(&world, &Trigger::RobotState("r1".into()));
+    assert_eq!(out.len(), 1, "{out:?}");
+    assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r0"));
+    // Whatever r1 is told keeps its disc off r0's, standing at x = 10.
+    let r = &out[0];
+    if r.action == ReplanAction::Follow {
+        let gap = r.path.iter().map(|p| (p.x - 10.0).hypot(p.y - 6.0)).fold(f64::INFINITY, f64::min);
+        assert!(gap > 0.6, "the detour passes {gap} m from the silent robot's centre");
+    }
 }

@@ -73,6 +73,10 @@ pub struct Watch {
     pub sweep: Option<BroadPhase>,
     /// Set while stopped by a full decision: what it stopped for.
     pub stopped_by: Option<StopCause>,
+    /// Replans sent for this plan: (follow, wait, stop).
+    pub sent: (u32, u32, u32),
+    /// The stamp of the latest state of the robot examined.
+    pub examined_stamp: Option<f64>,
 }
 
 /// The planner's robot model, sensor and cruise speed from a request's parameters.
@@ -104,6 +108,8 @@ impl Watch {
             examined: false,
             sweep: None,
             stopped_by: None,
+            sent: (0, 0, 0),
+            examined_stamp: None,
         }
     }
 
