@@ -19,6 +19,7 @@
 //! - [`sensing`]: sensor range and field of view.
 //! - [`replan`]: NO-MOPP local replanning: predicted conflicts, follow / wait / stop, and
 //!   the sub-path repair.
+//! - [`schedule`]: the fleet's schedule: timed itineraries, waits at safe points, priorities.
 //! - [`supervise`]: the tracker's decision core: what each watched robot is doing, turned
 //!   into Replans, behind a small [`supervise::WorldView`] and an injected clock.
 //! - [`error`]: [`error::PlanError`], one variant per wire error code.
@@ -32,6 +33,7 @@ pub mod path_check;
 pub mod patrol;
 pub mod predict;
 pub mod replan;
+pub mod schedule;
 pub mod search;
 pub mod sensing;
 pub mod supervise;

@@ -33,6 +33,26 @@ pub struct Trajectory {
     pub radius: f64,
 }
 
+/// One piece of a trajectory: over `[t0, t1]` the centre is at `p0 + v * (t - t0)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Piece {
+    /// Start time.
+    pub t0: f64,
+    /// End time (may be infinite for the tail after the last knot).
+    pub t1: f64,
+    /// Centre at `t0`.
+    pub p0: (f64, f64),
+    /// Velocity over the piece.
+    pub v: (f64, f64),
+}
+
+impl Piece {
+    /// Centre at `t`.
+    pub fn at(&self, t: f64) -> (f64, f64) {
+        (self.p0.0 + self.v.0 * (t - self.t0), self.p0.1 + self.v.1 * (t - self.t0))
+    }
+}
+
 /// A predicted contact.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Contact {
@@ -174,6 +194,43 @@ impl Trajectory {
     /// Time of the last knot (for a robot: when it reaches the end of its path).
     pub fn end_time(&self) -> f64 {
         self.knots[self.knots.len() - 1].0
+    }
+
+    /// The `(t, x, y)` knots.
+    pub fn knots(&self) -> &[(f64, f64, f64)] {
+        &self.knots
+    }
+
+    /// The pieces covering `[t_from, t_to]` in order, each clipped to it (`t_to` may be
+    /// infinite: the last piece is then the tail after the last knot).
+    pub fn pieces(&self, t_from: f64, t_to: f64) -> Vec<Piece> {
+        let k = &self.knots;
+        let mut out = Vec::new();
+        if !(t_to >= t_from) {
+            return out;
+        }
+        let mut push = |t0: f64, t1: f64, p0: (f64, f64), v: (f64, f64)| {
+            let (a, b) = (t0.max(t_from), t1.min(t_to));
+            if b >= a {
+                let start = (p0.0 + v.0 * (a - t0), p0.1 + v.1 * (a - t0));
+                out.push(Piece { t0: a, t1: b, p0: start, v });
+            }
+        };
+        let first = k[0];
+        if t_from < first.0 {
+            let dt = t_from - first.0;
+            push(t_from, first.0, (first.1 + self.v_before.0 * dt, first.2 + self.v_before.1 * dt), self.v_before);
+        }
+        for w in k.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let dt = b.0 - a.0;
+            if dt > 0.0 {
+                push(a.0, b.0, (a.1, a.2), ((b.1 - a.1) / dt, (b.2 - a.2) / dt));
+            }
+        }
+        let last = k[k.len() - 1];
+        push(last.0, f64::INFINITY, (last.1, last.2), self.v_after);
+        out
     }
 }
 
@@ -380,6 +437,24 @@ mod tests {
             let (pa, pb) = (a.position(*t), b.position(*t));
             (pa.0 - pb.0).hypot(pa.1 - pb.1) <= a.radius + b.radius
         })
+    }
+
+    #[test]
+    fn pieces_cover_a_window_and_give_the_positions() {
+        let path: Vec<Pose> = (0..=10).map(|i| Pose::new(i as f64, 0.0, 0.0)).collect();
+        let t = Trajectory::along_path(&path, 0.0, 2.0, 1.0, 0.3);
+        let ps = t.pieces(0.0, f64::INFINITY);
+        assert_eq!(ps.first().map(|p| (p.t0, p.t1)), Some((0.0, 2.0)));
+        assert_eq!(ps.last().map(|p| (p.t0, p.t1)), Some((12.0, f64::INFINITY)));
+        for p in &ps {
+            let tm = if p.t1.is_finite() { 0.5 * (p.t0 + p.t1) } else { p.t0 + 5.0 };
+            let (a, b) = (p.at(tm), t.position(tm));
+            assert!((a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12, "{p:?}");
+        }
+        let lin = Trajectory::linear(0.0, 0.0, 1.0, 0.0, 5.0, 0.3);
+        let ps = lin.pieces(1.0, 3.0);
+        assert_eq!(ps.len(), 1);
+        assert_eq!(ps[0].p0, (-4.0, 0.0));
     }
 
     #[test]

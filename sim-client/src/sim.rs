@@ -15,7 +15,8 @@
 //!    At the default 20x a planner that takes 50 ms to send a Replan costs the robot 1 s of
 //!    simulated time, which is the honest price of a slow replanner.
 //! 4. The run ends when every robot is home or has failed, or at `time_limit_s` (a timeout).
-//!    Obstacles are deleted from the planner's world (`delete` on their keys) at the end.
+//!    Obstacles and robots are deleted from the planner's world (`delete` on their keys) at
+//!    the end.
 //!    Runs follow each other on one monotonic world clock (stamps = run start + simulated
 //!    time, the next run 10 s after the last): a clock that went back to 0 each run would
 //!    leave the planner holding waits until a time of an earlier run.
@@ -665,10 +666,14 @@ impl Sim {
             }
         }
 
-        // 3. Clean up: withdraw the obstacles; the next run starts 10 s later on the world clock.
+        // 3. Clean up: withdraw the obstacles and the robots (the planner forgets them and
+        //    their tracked plans); the next run starts 10 s later on the world clock.
         self.epoch += t + 10.0;
-        for k in published {
-            let key = keys::obstacle(&self.opts.prefix, &sc.map_id, &obstacles[k].id);
+        let withdrawn = published
+            .into_iter()
+            .map(|k| keys::obstacle(&self.opts.prefix, &sc.map_id, &obstacles[k].id))
+            .chain(robots.iter().map(|r| keys::robot_state(&self.opts.prefix, &r.spec.id)));
+        for key in withdrawn {
             if let Err(e) = self.session.delete(&key).await {
                 tracing::warn!(key, error = %e, "delete failed");
             }

@@ -37,7 +37,7 @@ pub mod window;
 
 pub use conflict::{earliest_conflict, BroadPhase};
 pub use decide::decide;
-pub use types::{Conflict, Decision, Mover, Repair, RepairProblem, ReplanParams, Watched};
+pub use types::{Conflict, Coordination, Decision, Mover, Repair, RepairProblem, ReplanParams, Watched};
 pub use wait::wait_to_clear;
 
 

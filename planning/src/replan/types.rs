@@ -39,6 +39,32 @@ pub struct ReplanParams {
     /// Whether the service predicts an obstacle seen patrolling back and forth on its beat
     /// ([`crate::patrol`]) rather than on its straight line. Default true.
     pub predict_patrols: bool,
+    /// How robots of a fleet are kept apart. Default [`Coordination::Schedule`].
+    pub coordination: Coordination,
+}
+
+/// How the robots of a fleet are kept apart.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Coordination {
+    /// Every robot's plan is timed against the schedule of the robots it gives way to
+    /// (first come, first served): waits at safe points, decided when plans are made and
+    /// kept current from every state ([`crate::schedule`]).
+    #[default]
+    Schedule,
+    /// Each robot reacts to the others' predicted motion within the horizon: the one with
+    /// the greater id yields, by detour or wait.
+    Reactive,
+}
+
+impl std::str::FromStr for Coordination {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "schedule" => Ok(Coordination::Schedule),
+            "reactive" => Ok(Coordination::Reactive),
+            other => Err(format!("unknown coordination {other:?} (expected schedule or reactive)")),
+        }
+    }
 }
 
 impl ReplanParams {
@@ -61,6 +87,7 @@ impl Default for ReplanParams {
             assumed_speed_mps: 1.0,
             brake_decel_mps2: 1.5,
             predict_patrols: true,
+            coordination: Coordination::Schedule,
         }
     }
 }

@@ -34,6 +34,7 @@
 //! - [`movers`]: what a robot must keep clear of, and fleet priority.
 //! - [`reply`]: decision to Replan, and the watch after it.
 pub mod clock;
+pub mod coordinate;
 pub mod movers;
 pub mod reply;
 pub mod view;
@@ -48,7 +49,8 @@ use crate::geom::Pose;
 use crate::patrol::PatrolTrack;
 use crate::predict::{first_contact, project_onto_measured, Trajectory};
 use crate::replan::window::WindowRepair;
-use crate::replan::{decide, earliest_conflict, BroadPhase, Decision, Mover, ReplanParams, Watched};
+use crate::replan::{decide, earliest_conflict, BroadPhase, Coordination, Decision, Mover, ReplanParams, Watched};
+use crate::schedule::Schedule;
 use crate::search::hybrid_astar::HybridAstar;
 use crate::search::{Budget, Planner, Problem};
 use movers::Focus;
@@ -139,6 +141,12 @@ pub struct Tracker {
     decide_wall_s: f64,
     /// Full decisions taken (a [`decide`] call each).
     decisions: u64,
+    /// The fleet's schedule (coordination [`Coordination::Schedule`]).
+    schedule: Schedule,
+    /// Promotions of a robot above one whose way it could not leave in time.
+    promotions: u64,
+    /// Waiting cycles broken.
+    cycles_broken: u64,
 }
 
 impl Tracker {
@@ -153,7 +161,20 @@ impl Tracker {
             patrols: HashMap::new(),
             decide_wall_s: 0.005,
             decisions: 0,
+            schedule: Schedule::default(),
+            promotions: 0,
+            cycles_broken: 0,
         }
+    }
+
+    /// The fleet's schedule as it stands.
+    pub fn schedule(&self) -> &Schedule {
+        &self.schedule
+    }
+
+    /// `(promotions, waiting cycles broken)` so far.
+    pub fn coordination_counts(&self) -> (u64, u64) {
+        (self.promotions, self.cycles_broken)
     }
 
     /// Full decisions taken so far (each a [`decide`] call: contact prediction against every
@@ -206,10 +227,13 @@ impl Tracker {
         let Some(plan) = world.tracked_plan(robot_id) else {
             self.watches.remove(robot_id);
             self.clocks.remove(robot_id);
+            self.schedule.remove(robot_id);
             return false;
         };
         if self.watches.get(robot_id).is_none_or(|w| w.plan_id != plan.plan_id) {
-            self.watches.insert(robot_id.to_string(), Watch::of(&plan));
+            let w = Watch::of(&plan);
+            self.enter_schedule(robot_id, &w);
+            self.watches.insert(robot_id.to_string(), w);
         }
         true
     }
@@ -250,7 +274,18 @@ impl Tracker {
 
     /// Which robots a trigger concerns, and whether only one mover changed for them.
     fn concerned<'t>(&self, world: &dyn WorldView, trigger: &'t Trigger) -> Vec<(String, Option<Focus<'t>>)> {
+        let scheduled = self.params.coordination == Coordination::Schedule;
         match trigger {
+            // On the schedule a robot's state re-times that robot only: the robots that give
+            // way to it re-time against it at their own next state.
+            Trigger::RobotState(id) if scheduled => vec![(id.clone(), None)],
+            Trigger::Plan(id) if scheduled => {
+                let mut v = vec![(id.clone(), None)];
+                if let Some(plan) = world.tracked_plan(id) {
+                    v.extend(world.tracked_robots_on(&plan.map_id).into_iter().filter(|r| r != id && self.schedule.gives_way(r, id)).map(|r| (r, None)));
+                }
+                v
+            }
             Trigger::RobotState(id) | Trigger::Plan(id) => {
                 // The robot itself, and the robots that yield to it.
                 let mut v = vec![(id.clone(), None)];
@@ -326,6 +361,7 @@ impl Tracker {
             progress_index: progress,
             lag_s: self.lag_s(id),
         };
+        let scheduled = self.params.coordination == Coordination::Schedule;
         // Only one mover changed. If nothing was to be done before and that one predicts no
         // contact, nothing is to be done now. A robot that is waiting or stopped is not
         // re-decided on other movers' updates: its own next state (10 Hz) does that, which
@@ -337,8 +373,40 @@ impl Tracker {
             let one = self.movers_for(world, id, &watch.map_id, until, Some(f));
             earliest_conflict(&watched, &one, &self.params)?;
         }
-        let movers = self.movers_for(world, id, &watch.map_id, until, None);
-        if self.hold_stands(id, &watch, &watched, &movers) {
+        // On the schedule: the robot's itinerary against those it gives way to.
+        let retimed = scheduled.then(|| self.retime(env, id, &watch, &state, watched.lag_s));
+        if let Some(coordinate::Retimed::Aside { step, passing }) = &retimed {
+            // Pass the one it meets head-on side by side: the new path, on the schedule.
+            let conflict = crate::replan::Conflict {
+                mover_id: passing.clone(),
+                at: (state.pose.x, state.pose.y),
+                time_to_collision_s: 0.0,
+                distance_now_m: f64::INFINITY,
+            };
+            let mut why = reason("scheduled", Some(&conflict));
+            why.at = None;
+            why.time_to_collision_s = None;
+            let d = Draft::spliced(why, step.from_index, step.rejoin_index, step.subpath.clone(), step.path.clone());
+            let replan = self.issue(id, d);
+            if let Some(w) = self.watches.get_mut(id) {
+                w.set_path(step.path.clone());
+                w.hold = Hold::None;
+                w.waiting_for = None;
+                w.examined = true;
+                w.clear = false;
+            }
+            return Some(replan);
+        }
+        let movers = match &retimed {
+            Some(r) => {
+                let mut m = self.obstacle_movers(world, &watch.map_id, until);
+                m.extend(self.robots_off_schedule(world, id, &watch.map_id, matches!(r, coordinate::Retimed::Off)));
+                m
+            }
+            None => self.movers_for(world, id, &watch.map_id, until, None),
+        };
+        let on_schedule_wait = watch.waiting_for.as_ref().is_some_and(|w| w.scheduled) && matches!(watch.hold, Hold::Waiting(_));
+        if !on_schedule_wait && self.hold_stands(id, &watch, &watched, &movers) {
             return None;
         }
         let t_decide = self.clock.now_s();
@@ -346,12 +414,107 @@ impl Tracker {
         let decision = decide(env, &watched, &movers, &self.params, &self.repair);
         let decide_s = (self.clock.now_s() - t_decide).max(0.0);
         self.decide_wall_s = 0.7 * self.decide_wall_s + 0.3 * decide_s;
+        if let (Decision::Clear, Some(coordinate::Retimed::On { first_wait })) = (&decision, &retimed) {
+            let wait = first_wait.clone();
+            return self.follow_schedule(world, id, &watch, &state, &watched, wait, decide_s, progress);
+        }
+        let waiting_for = match &decision {
+            Decision::Wait { conflict, .. } | Decision::Stop { conflict } if world.tracked_plan(&conflict.mover_id).is_some() => {
+                Some(coordinate::WaitingFor { robot_id: conflict.mover_id.clone(), scheduled: false })
+            }
+            _ => None,
+        };
         let draft = draft_for(&decision, watch.hold, &watch.path, progress, state.stamp, watched.lag_s);
         let replan = draft.map(|d| Replan { planning_time_s: Some(decide_s), ..self.issue(id, d) });
         let sweep = matches!(decision, Decision::Clear).then(|| BroadPhase::for_robot(&watched, &self.params, SWEEP_SLACK_S));
         if let Some(w) = self.watches.get_mut(id) {
             settle(w, &decision, &movers, state.stamp, watched.lag_s, (state.pose.x, state.pose.y));
             w.sweep = sweep;
+            if !matches!(decision, Decision::Clear) || matches!(w.hold, Hold::None) {
+                w.waiting_for = waiting_for;
+            }
+        }
+        if scheduled && !matches!(watch.hold, Hold::None) {
+            if let Some(cycle) = self.waiting_cycle(id) {
+                self.break_cycle(&cycle);
+            }
+        }
+        replan
+    }
+
+    /// On the schedule, with nothing else to do: hands the robot its first scheduled wait
+    /// when it must start braking for it, lengthens or shortens a scheduled wait it stands
+    /// in, and lets it go when its wait is no longer needed.
+    #[allow(clippy::too_many_arguments)]
+    fn follow_schedule(
+        &mut self,
+        world: &dyn WorldView,
+        id: &str,
+        watch: &Watch,
+        state: &nomopp_proto::msg::RobotState,
+        watched: &Watched<'_>,
+        first_wait: Option<(crate::schedule::PlannedWait, Option<String>)>,
+        decide_s: f64,
+        progress: usize,
+    ) -> Option<Replan> {
+        let lands = state.stamp + watched.lag_s;
+        let v = watched.speed_mps.max(0.0);
+        let (s0, _, _) = project_onto_measured(&watch.path, &watch.arc, state.pose.x, state.pose.y, watch.progress_index);
+        let stop_at = s0 + v * watched.lag_s + v * v / (2.0 * self.params.brake_decel_mps2.max(0.1));
+        let on_schedule_wait = watch.waiting_for.as_ref().is_some_and(|w| w.scheduled);
+        let mut draft = None;
+        let mut hold = watch.hold;
+        let mut waiting_for = watch.waiting_for.clone();
+        match (first_wait, watch.hold) {
+            (Some((w, who)), Hold::None) if w.s - stop_at <= (v * coordinate::STATE_PERIOD_S).max(0.05) => {
+                let wait_s = (w.to_t - lands).max(0.1);
+                let conflict = self.scheduled_conflict(world, state, &w, who.as_deref(), watch.robot.radius_m);
+                draft = Some(Draft::on_the_same_path(ReplanAction::Wait, scheduled_reason(&conflict), &watch.path, progress, Some(wait_s)));
+                hold = Hold::Waiting(lands + wait_s);
+                waiting_for = who.map(|robot_id| coordinate::WaitingFor { robot_id, scheduled: true });
+            }
+            // Still braking for its wait: let it come to rest first.
+            (_, Hold::Waiting(_)) if on_schedule_wait && state.speed.abs() > 0.05 => {}
+            (Some((w, who)), Hold::Waiting(until)) if w.s - s0 <= 0.3 && (w.to_t - until).abs() > 0.25 && (on_schedule_wait || w.to_t > until) => {
+                // Standing at its wait: the schedule moved its departure.
+                let wait_s = (w.to_t - lands).max(0.1);
+                let conflict = self.scheduled_conflict(world, state, &w, who.as_deref(), watch.robot.radius_m);
+                draft = Some(Draft::on_the_same_path(ReplanAction::Wait, scheduled_reason(&conflict), &watch.path, progress, Some(wait_s)));
+                hold = Hold::Waiting(lands + wait_s);
+                waiting_for = who.map(|robot_id| coordinate::WaitingFor { robot_id, scheduled: true });
+            }
+            (None, Hold::Waiting(until)) if on_schedule_wait && until > lands + 0.25 => {
+                // At rest, and its wait is no longer needed: go now.
+                draft = Some(Draft::on_the_same_path(ReplanAction::Follow, reason("resume", None), &watch.path, progress, None));
+                hold = Hold::None;
+                waiting_for = None;
+            }
+            (_, Hold::Waiting(until)) if state.stamp >= until => {
+                hold = Hold::None;
+                waiting_for = None;
+            }
+            (_, Hold::Stopped(_)) => {
+                // The way is clear of obstacles and the schedule lets it go: resume.
+                draft = Some(Draft::on_the_same_path(ReplanAction::Follow, reason("resume", None), &watch.path, progress, None));
+                hold = Hold::None;
+                waiting_for = None;
+            }
+            _ => {}
+        }
+        let replan = draft.map(|d| Replan { planning_time_s: Some(decide_s), ..self.issue(id, d) });
+        let sweep = matches!(hold, Hold::None).then(|| BroadPhase::for_robot(watched, &self.params, SWEEP_SLACK_S));
+        if let Some(w) = self.watches.get_mut(id) {
+            w.examined = true;
+            w.stopped_by = None;
+            w.hold = hold;
+            w.clear = matches!(hold, Hold::None);
+            w.sweep = sweep;
+            w.waiting_for = waiting_for;
+        }
+        if !matches!(hold, Hold::None) {
+            if let Some(cycle) = self.waiting_cycle(id) {
+                self.break_cycle(&cycle);
+            }
         }
         replan
     }
@@ -417,6 +580,15 @@ impl Tracker {
             }
         }
     }
+}
+
+/// The reason of a scheduled wait: `scheduled`, naming the robot waited for when known.
+fn scheduled_reason(c: &crate::replan::Conflict) -> nomopp_proto::msg::ReplanReason {
+    let mut r = reason("scheduled", Some(c));
+    if c.mover_id.is_empty() {
+        r.obstacle_id = None;
+    }
+    r
 }
 
 #[cfg(test)]

@@ -72,6 +72,15 @@ impl Tracker {
         }
     }
 
+    /// The obstacles on `map_id` as movers, predicted until `until`.
+    pub(crate) fn obstacle_movers(&self, world: &dyn WorldView, map_id: &str, until: f64) -> Vec<Mover> {
+        world
+            .obstacles(map_id)
+            .into_iter()
+            .map(|(oid, o)| Mover { trajectory: self.obstacle_trajectory(map_id, &oid, &o, until), id: oid, needs_sensing: true })
+            .collect()
+    }
+
     /// The movers robot `id` must keep clear of until world time `until`: obstacles on its
     /// map, and the tracked robots it yields to, predicted along their plans. With a `focus`,
     /// only that one mover.

@@ -68,6 +68,11 @@ fn tracker(params: ReplanParams) -> Tracker {
     Tracker::new(params, Arc::new(ManualClock::at(0.0)))
 }
 
+/// The decision parameters with the reactive coordination of fleets.
+fn reactive() -> ReplanParams {
+    ReplanParams { coordination: crate::replan::Coordination::Reactive, ..ReplanParams::default() }
+}
+
 
 /// Tracks `path` as plan `plan_id` of `robot_id` on the current version of `map_id`.
 fn track(world: &TestWorld, robot_id: &str, plan_id: &str, map_id: &str, path: &[Pose]) {
@@ -192,7 +197,7 @@ fn two_robots_crossing_resolve_by_priority() {
     track(&world, "r2", "p2", "floor", &down);
     world.put_robot_state("r1", state(2.0, 0.0));
     world.put_robot_state("r2", RobotState { map_id: "floor".into(), pose: down[0], speed: 1.0, stamp: 0.0, plan_id: Some("p2".into()), session: None });
-    let mut t = tracker(ReplanParams::default());
+    let mut t = tracker(reactive());
     // Message order must not matter: r2's state first, then r1's.
     let mut out = t.handle(&world, &Trigger::RobotState("r2".into()));
     out.extend(t.handle(&world, &Trigger::RobotState("r1".into())));
@@ -213,7 +218,7 @@ fn a_robot_that_yields_is_avoided_once_it_has_stopped_in_the_way() {
     let r2_state = RobotState { map_id: "floor".into(), pose: down[60], speed: 0.0, stamp: 0.0, plan_id: Some("p2".into()), session: None };
     world.put_robot_state("r2", r2_state);
     world.put_robot_state("r1", state(2.0, 0.0));
-    let mut t = tracker(ReplanParams::default());
+    let mut t = tracker(reactive());
     assert!(t.sync_watch(&world, "r2"));
     // While r2 may drive on, r1 has priority and ignores it (r2 itself is told to yield).
     let first = t.handle(&world, &Trigger::RobotState("r1".into()));
@@ -334,3 +339,5 @@ fn a_robot_gone_silent_stands_where_it_was_last_seen() {
         assert!(gap > 0.6, "the detour passes {gap} m from the silent robot's centre");
     }
 }
+
+mod fleet;

@@ -77,6 +77,8 @@ pub struct Watch {
     pub sent: (u32, u32, u32),
     /// The stamp of the latest state of the robot examined.
     pub examined_stamp: Option<f64>,
+    /// While it holds for a robot: which, and whether on the schedule.
+    pub waiting_for: Option<super::coordinate::WaitingFor>,
 }
 
 /// The planner's robot model, sensor and cruise speed from a request's parameters.
@@ -110,6 +112,7 @@ impl Watch {
             stopped_by: None,
             sent: (0, 0, 0),
             examined_stamp: None,
+            waiting_for: None,
         }
     }
 
