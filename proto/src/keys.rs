@@ -60,6 +60,11 @@ pub fn status_all(prefix: &str) -> String {
     format!("{prefix}/status/*")
 }
 
+/// `{p}/schedule/{map_id}`: the fleet's schedule on a map, put by the planner service.
+pub fn schedule(prefix: &str, map_id: &str) -> String {
+    format!("{prefix}/schedule/{map_id}")
+}
+
 /// Longest id accepted in a key chunk.
 pub const MAX_ID_LEN: usize = 128;
 

@@ -7,6 +7,7 @@
 //!   `PlanResponse`, `Replan`), named as on the wire.
 //! - [`keys`]: one function per key expression, built from the prefix.
 //! - [`status`]: the planner service's status (`{p}/status/{instance}`).
+//! - [`schedule`]: the fleet's schedule (`{p}/schedule/{map_id}`).
 //! - [`error`]: [`ErrorCode`] and the wire [`Error`] body of every failed query.
 //! - [`validate`]: decoding with size limits, NaN/infinity refusal and angle wrapping, so
 //!   that nothing malformed gets past the boundary.
@@ -15,6 +16,7 @@
 pub mod error;
 pub mod keys;
 pub mod msg;
+pub mod schedule;
 pub mod status;
 pub mod validate;
 

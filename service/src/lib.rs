@@ -83,6 +83,18 @@ pub enum ServiceError {
     },
 }
 
+/// Puts `value` as JSON on `key` from a blocking thread (the tracker's), logging failures.
+fn put_json(session: &zenoh::Session, key: &str, value: &impl serde::Serialize, what: &str) {
+    match serde_json::to_vec(value) {
+        Ok(bytes) => {
+            if let Err(e) = session.put(key, bytes).encoding(zenoh::bytes::Encoding::APPLICATION_JSON).wait() {
+                tracing::warn!(key, error = %e, "publishing a {what} failed");
+            }
+        }
+        Err(e) => tracing::error!(error = %e, "encoding a {what} failed"),
+    }
+}
+
 fn zerr(what: &'static str) -> impl FnOnce(zenoh::Error) -> ServiceError {
     move |e| ServiceError::Zenoh { what, message: e.to_string() }
 }
@@ -161,19 +173,16 @@ async fn serve(
     tracing::info!(token = token_key, workers = settings.workers, queue_depth = settings.queue_depth, "planner service ready");
 
     // Local replanning: every world change reaches the tracker; its Replans go out here.
-    let replan_session = session.clone();
-    let replan_prefix = p.clone();
-    let (tracker_handle, tracker_thread) = tracker::spawn(world.clone(), settings.replan, settings.tracker_queue, move |r| {
-        let key = keys::replan(&replan_prefix, &r.robot_id);
-        match serde_json::to_vec(&r) {
-            Ok(bytes) => {
-                if let Err(e) = replan_session.put(&key, bytes).encoding(zenoh::bytes::Encoding::APPLICATION_JSON).wait() {
-                    tracing::warn!(key, error = %e, "publishing a replan failed");
-                }
-            }
-            Err(e) => tracing::error!(error = %e, "encoding a replan failed"),
-        }
-    })
+    let (replan_session, schedule_session) = (session.clone(), session.clone());
+    let (replan_prefix, schedule_prefix) = (p.clone(), p.clone());
+    let (tracker_handle, tracker_thread) = tracker::spawn(
+        world.clone(),
+        settings.replan,
+        settings.tracker_queue,
+        settings.instance.clone(),
+        move |r| put_json(&replan_session, &keys::replan(&replan_prefix, &r.robot_id), &r, "replan"),
+        move |s| put_json(&schedule_session, &keys::schedule(&schedule_prefix, &s.map_id), &s, "schedule"),
+    )
     .map_err(|e| ServiceError::Settings(format!("cannot start the tracker thread: {e}")))?;
     world.attach_tracker(Arc::new(move |t| tracker_handle.notify(t)));
 

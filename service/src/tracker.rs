@@ -7,6 +7,7 @@ use crate::world::World;
 use nomopp_planning::replan::ReplanParams;
 use nomopp_planning::supervise::{Clock, SystemClock, Tracker, Trigger};
 use nomopp_proto::msg::Replan;
+use nomopp_proto::schedule::Schedule;
 use std::sync::Arc;
 
 /// The sending side of a running tracker: subscribers hand it triggers without waiting.
@@ -32,6 +33,9 @@ impl TrackerHandle {
     }
 }
 
+/// Most knots of one robot's itinerary put in a published schedule.
+const MAX_PUBLISHED_KNOTS: usize = 400;
+
 /// Service seconds between two updates of the robots' summaries in the status.
 const SUMMARY_EVERY_S: f64 = 0.1;
 
@@ -45,7 +49,9 @@ pub fn spawn(
     world: Arc<World>,
     params: ReplanParams,
     queue: usize,
+    instance: String,
     mut publish: impl FnMut(Replan) + Send + 'static,
+    mut publish_schedule: impl FnMut(Schedule) + Send + 'static,
 ) -> std::io::Result<(TrackerHandle, std::thread::JoinHandle<()>)> {
     let all = world.stats().clone();
     let (tx, mut rx) = tokio::sync::mpsc::channel::<(Trigger, f64)>(queue.max(1));
@@ -55,6 +61,7 @@ pub fn spawn(
         let stats = &all.tracker;
         let mut tracker = Tracker::new(params, Arc::new(clock));
         let mut summarised_s = f64::NEG_INFINITY;
+        let mut scheduled_s = f64::NEG_INFINITY;
         while let Some(first) = rx.blocking_recv() {
             // Coalesce a burst: identical triggers queued behind each other are handled once.
             let mut batch = vec![first];
@@ -95,6 +102,13 @@ pub fn spawn(
             if rx.is_empty() || clock.now_s() - summarised_s >= SUMMARY_EVERY_S {
                 summarised_s = clock.now_s();
                 stats.set_robots(tracker.summaries());
+            }
+            // The schedule of each map, at most 10 times a second.
+            if clock.now_s() - scheduled_s >= SUMMARY_EVERY_S {
+                scheduled_s = clock.now_s();
+                for map_id in tracker.schedule().maps() {
+                    publish_schedule(tracker.schedule_message(&map_id, &instance, MAX_PUBLISHED_KNOTS));
+                }
             }
         }
     })?;

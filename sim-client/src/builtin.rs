@@ -18,7 +18,7 @@ use nomopp_planning::grid::{generate, OccupancyGrid};
 use std::f64::consts::{FRAC_PI_2, PI};
 
 /// The built-in names.
-pub const NAMES: [&str; 3] = ["complex-maze", "warehouse-pickup", "fleet"];
+pub const NAMES: [&str; 5] = ["complex-maze", "warehouse-pickup", "fleet", "fleet-swap", "fleet-large"];
 
 /// The seed of the generated map of every built-in.
 pub const MAP_SEED: u64 = 1;
@@ -29,6 +29,8 @@ pub fn by_name(name: &str) -> Option<Result<Scenario, ScenarioError>> {
         "complex-maze" => complex_maze(MAP_SEED),
         "warehouse-pickup" => warehouse_pickup(MAP_SEED),
         "fleet" => fleet(MAP_SEED),
+        "fleet-swap" => fleet_swap(MAP_SEED),
+        "fleet-large" => fleet_large(MAP_SEED),
         _ => return None,
     };
     Some(Scenario::with_grid(file, name.to_string(), grid))
@@ -209,6 +211,67 @@ pub fn fleet(seed: u64) -> (ScenarioFile, OccupancyGrid) {
         },
     ];
     (file("fleet", "warehouse", robots, obstacles, 300.0), w.grid)
+}
+
+/// A random walker (a person) from `start` at `speed`.
+fn walker(id: &str, start: (f64, f64), speed: f64, seed: u64) -> ObstacleSpec {
+    ObstacleSpec {
+        id: id.into(),
+        radius: 0.3,
+        appear_s: 0.0,
+        trigger_distance_m: None,
+        trigger_robot: None,
+        motion: Motion::RandomWalk { start: Point { x: start.0, y: start.1 }, speed, seed, turn_every_s: 2.0 },
+    }
+}
+
+/// `fleet-swap`: twelve robots change sides of the case-study warehouse, six from the dock
+/// on the left to the corridor on the right and six the other way, through the same aisles:
+/// head-on traffic in the aisles and the cross aisles; two people walk the cross aisles.
+pub fn fleet_swap(seed: u64) -> (ScenarioFile, OccupancyGrid) {
+    let w = generate::warehouse(seed);
+    let lanes = [2.6, 10.9, 18.1, 25.3, 32.5, 37.3];
+    let n = lanes.len();
+    let mut robots = Vec::new();
+    for i in 0..n {
+        robots.push(robot(&format!("w{}", i + 1), Pose::new(1.5, lanes[i], 0.0), Pose::new(47.5, lanes[(i + 1) % n], 0.0)));
+        robots.push(robot(&format!("e{}", i + 1), Pose::new(47.5, lanes[(i + 3) % n], PI), Pose::new(1.5, lanes[(i + 4) % n], PI)));
+    }
+    let obstacles = vec![line("p1", (18.5, 3.0), (18.5, 36.0), 0.4), walker("p2", (33.5, 20.0), 0.3, 11)];
+    (file("fleet-swap", "warehouse", robots, obstacles, 300.0), w.grid)
+}
+
+/// `fleet-large`: forty robots on a 100 x 60 m warehouse, twenty from the dock on the left
+/// to the corridor on the right and twenty back, with forklifts driving the three cross
+/// aisles and people walking the corridors.
+pub fn fleet_large(seed: u64) -> (ScenarioFile, OccupancyGrid) {
+    let layout = generate::WarehouseLayout::large();
+    let grid = generate::warehouse_of(&layout, seed);
+    let lanes: Vec<f64> = (0..layout.rows).map(|k| layout.aisle_y(k)).chain(std::iter::once(layout.top_corridor_y())).collect();
+    let n = lanes.len();
+    let mut robots = Vec::new();
+    for i in 0..20 {
+        let (from, to) = (lanes[i % n], lanes[(i + 5) % n]);
+        let x0 = if i < n { 1.5 } else { 3.5 };
+        robots.push(robot(&format!("w{:02}", i + 1), Pose::new(x0, from, 0.0), Pose::new(if i < n { 97.5 } else { 96.0 }, to, 0.0)));
+        let (from, to) = (lanes[(i + 2) % n], lanes[(i + 9) % n]);
+        let x0 = if i < n { 98.3 } else { 96.3 };
+        robots.push(robot(&format!("e{:02}", i + 1), Pose::new(x0, from, PI), Pose::new(if i < n { 2.5 } else { 4.0 }, to, PI)));
+    }
+    let top = layout.top_corridor_y();
+    let mut obstacles = Vec::new();
+    for (k, x) in [26.5, 49.5, 72.5].into_iter().enumerate() {
+        obstacles.push(ObstacleSpec {
+            radius: 0.5,
+            ..line(&format!("forklift{}", k + 1), (x, 3.0), (x, top), 0.8)
+        });
+    }
+    for (k, (x, y)) in [(20.0, top), (60.0, top), (40.0, 2.5), (85.0, 2.5)].into_iter().enumerate() {
+        obstacles.push(walker(&format!("person{}", k + 1), (x, y), 0.4, 21 + k as u64));
+    }
+    let mut f = file("fleet-large", "warehouse-large", robots, obstacles, 600.0);
+    f.map.builtin = Some("warehouse-large".into());
+    (f, grid)
 }
 
 /// A scenario written out as its file form (for `scenarios/*.json` and docs).

@@ -71,6 +71,10 @@ pub struct RunArgs {
     /// --linear-prediction), for comparing against the patrol-aware prediction.
     #[arg(long, requires = "embedded_planner")]
     pub linear_prediction: bool,
+    /// With --embedded-planner: how the service keeps robots apart (`schedule` or
+    /// `reactive`, the service's --coordination).
+    #[arg(long, requires = "embedded_planner", default_value = "schedule")]
+    pub coordination: nomopp_planning::replan::Coordination,
     /// Seconds to wait for a planner (liveliness token) and for each plan.
     #[arg(long, default_value_t = 60.0)]
     pub planner_wait_s: f64,
@@ -186,6 +190,7 @@ pub async fn run(args: RunArgs) -> anyhow::Result<bool> {
             instance: format!("embedded-{}", std::process::id()),
             replan: nomopp_planning::replan::ReplanParams {
                 predict_patrols: !args.linear_prediction,
+                coordination: args.coordination,
                 ..Default::default()
             },
             ..Default::default()

@@ -468,7 +468,8 @@ pub fn load_map_spec(spec: &MapSpec, scenario: &str, base: Option<&Path>) -> Res
             match b.as_str() {
                 "maze" => Ok(generate::maze(seed).grid),
                 "warehouse" => Ok(generate::warehouse(seed).grid),
-                other => Err(fe(format!("unknown builtin map {other:?} (expected maze or warehouse)"))),
+                "warehouse-large" => Ok(generate::warehouse_of(&generate::WarehouseLayout::large(), seed)),
+                other => Err(fe(format!("unknown builtin map {other:?} (expected maze, warehouse or warehouse-large)"))),
             }
         }
         (None, Some(f)) => {

@@ -206,17 +206,74 @@ fn m_to_cell(m: f64) -> usize {
 /// last two rack rows of the right block at (43.5, 32.5), heading east, i.e. driven into from
 /// the cross aisle on its left (about 52 m apart).
 pub fn warehouse(seed: u64) -> World {
+    let grid = warehouse_of(&WarehouseLayout::CASE_STUDY, seed);
+    let last_aisle_y = RACK_Y0_M + (RACK_ROWS - 1) as f64 * (RACK_DEPTH_M + AISLE_M) - AISLE_M / 2.0;
+    World {
+        grid,
+        start: Pose::new(1.5, 1.5, 0.0),
+        goal: Pose::new(43.5, (last_aisle_y * 10.0).round() / 10.0, 0.0),
+    }
+}
+
+/// The shape of a generated warehouse: its size, rack blocks along x (separated by cross
+/// aisles) and rack rows from `rack_y0_m` up, 1 m deep with 2.6 m aisles between them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WarehouseLayout {
+    /// Width, metres.
+    pub width_m: f64,
+    /// Height, metres.
+    pub height_m: f64,
+    /// Rack blocks, `(x0, x1)` metres.
+    pub blocks_m: Vec<(f64, f64)>,
+    /// Rack rows.
+    pub rows: usize,
+    /// Where the first row starts, metres.
+    pub rack_y0_m: f64,
+}
+
+impl WarehouseLayout {
+    /// The 50 x 40 m case-study warehouse.
+    pub const CASE_STUDY: WarehouseLayout = WarehouseLayout { width_m: 50.0, height_m: 40.0, blocks_m: Vec::new(), rows: RACK_ROWS, rack_y0_m: RACK_Y0_M };
+
+    /// A 100 x 60 m warehouse: a 5 m dock on the left, four blocks of 20 m racks with 3 m
+    /// cross aisles between them, a 4.7 m corridor on the right, 13 rows of racks from
+    /// y = 5 m and a top corridor above them.
+    pub fn large() -> WarehouseLayout {
+        WarehouseLayout { width_m: 100.0, height_m: 60.0, blocks_m: vec![(5.0, 25.0), (28.0, 48.0), (51.0, 71.0), (74.0, 95.0)], rows: 13, rack_y0_m: RACK_Y0_M }
+    }
+
+    /// The y of the middle of aisle `k` (below row `k`; `k = 0` is the corridor under the
+    /// first row), metres.
+    pub fn aisle_y(&self, k: usize) -> f64 {
+        if k == 0 {
+            return self.rack_y0_m / 2.0;
+        }
+        self.rack_y0_m + k as f64 * (RACK_DEPTH_M + AISLE_M) - AISLE_M / 2.0
+    }
+
+    /// The y of the middle of the corridor above the last row, metres.
+    pub fn top_corridor_y(&self) -> f64 {
+        let top = self.rack_y0_m + self.rows as f64 * (RACK_DEPTH_M + AISLE_M) - AISLE_M;
+        0.5 * (top + self.height_m - WALL_M)
+    }
+}
+
+/// A generated warehouse of `layout` (the case study's blocks when `layout.blocks_m` is
+/// empty): outer wall, rack rows, some racks split by a 3 m gap (from the seed).
+pub fn warehouse_of(layout: &WarehouseLayout, seed: u64) -> OccupancyGrid {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut grid = OccupancyGrid::free(WIDTH, HEIGHT, RESOLUTION, (0.0, 0.0)).expect("constant sizes are consistent");
+    let (w_cells, h_cells) = (m_to_cell(layout.width_m).max(1), m_to_cell(layout.height_m).max(1));
+    let mut grid = OccupancyGrid::free(w_cells, h_cells, RESOLUTION, (0.0, 0.0)).expect("positive sizes");
     let w = m_to_cell(WALL_M);
-    fill(&mut grid, 0, 0, WIDTH, w, OCCUPIED);
-    fill(&mut grid, 0, HEIGHT - w, WIDTH, HEIGHT, OCCUPIED);
-    fill(&mut grid, 0, 0, w, HEIGHT, OCCUPIED);
-    fill(&mut grid, WIDTH - w, 0, WIDTH, HEIGHT, OCCUPIED);
-    for row in 0..RACK_ROWS {
-        let y0 = RACK_Y0_M + row as f64 * (RACK_DEPTH_M + AISLE_M);
+    fill(&mut grid, 0, 0, w_cells, w, OCCUPIED);
+    fill(&mut grid, 0, h_cells - w, w_cells, h_cells, OCCUPIED);
+    fill(&mut grid, 0, 0, w, h_cells, OCCUPIED);
+    fill(&mut grid, w_cells - w, 0, w_cells, h_cells, OCCUPIED);
+    let blocks: Vec<(f64, f64)> = if layout.blocks_m.is_empty() { BLOCKS_M.to_vec() } else { layout.blocks_m.clone() };
+    for row in 0..layout.rows {
+        let y0 = layout.rack_y0_m + row as f64 * (RACK_DEPTH_M + AISLE_M);
         let (cy0, cy1) = (m_to_cell(y0), m_to_cell(y0 + RACK_DEPTH_M));
-        for &(x0, x1) in &BLOCKS_M {
+        for &(x0, x1) in &blocks {
             if rng.random_bool(RACK_GAP_P) {
                 // The gap starts at least 2 m in from either end of the block.
                 let at = rng.random_range(x0 + 2.0..x1 - 2.0 - RACK_GAP_M);
@@ -227,12 +284,7 @@ pub fn warehouse(seed: u64) -> World {
             }
         }
     }
-    let last_aisle_y = RACK_Y0_M + (RACK_ROWS - 1) as f64 * (RACK_DEPTH_M + AISLE_M) - AISLE_M / 2.0;
-    World {
-        grid,
-        start: Pose::new(1.5, 1.5, 0.0),
-        goal: Pose::new(43.5, (last_aisle_y * 10.0).round() / 10.0, 0.0),
-    }
+    grid
 }
 
 #[cfg(test)]

@@ -80,6 +80,8 @@ pub struct PlannedWait {
     /// Where the robot would next have met it: the first sample after the wait that the
     /// other takes, and when it takes it.
     pub meet: Option<((f64, f64), f64)>,
+    /// The id of the one it waits for, once the caller has named it.
+    pub for_robot: Option<String>,
 }
 
 /// A robot's timed itinerary along its path.
@@ -176,7 +178,7 @@ pub fn time_along(path: &[Pose], arc: &[f64], s0: f64, t0: f64, me: &Mover, othe
             let meet = w.for_other.and_then(|o| {
                 taken.iter().zip(&samples).skip(w.sample + 1).find_map(|(ws, sm)| ws.iter().find(|tw| tw.by == o && tw.t1 > w.from_t).map(|tw| ((sm.x, sm.y), tw.t0.max(w.from_t))))
             });
-            PlannedWait { s: s.s, x: s.x, y: s.y, from_t: w.from_t, to_t: w.to_t, for_other: w.for_other, meet }
+            PlannedWait { s: s.s, x: s.x, y: s.y, from_t: w.from_t, to_t: w.to_t, for_other: w.for_other, meet, for_robot: None }
         })
         .collect();
     Ok(Timed { trajectory, waits })
@@ -349,6 +351,21 @@ impl Schedule {
                 e.rank = e.rank.min(top - 1e-6);
             }
         }
+    }
+
+    /// The maps robots are scheduled on, sorted.
+    pub fn maps(&self) -> Vec<String> {
+        let mut v: Vec<String> = self.entries.values().map(|e| e.map_id.clone()).collect();
+        v.sort();
+        v.dedup();
+        v
+    }
+
+    /// The robots on `map_id` in priority order (the first has the right of way over all).
+    pub fn priority_order(&self, map_id: &str) -> Vec<&str> {
+        let mut v: Vec<(&str, &Entry)> = self.entries.iter().filter(|(_, e)| e.map_id == map_id).map(|(k, e)| (k.as_str(), e)).collect();
+        v.sort_by(|a, b| (!a.1.fixed, a.1.rank, a.0).partial_cmp(&(!b.1.fixed, b.1.rank, b.0)).unwrap_or(std::cmp::Ordering::Equal));
+        v.into_iter().map(|(k, _)| k).collect()
     }
 
     /// The robots on `map_id` with their itineraries and waits, sorted by id.

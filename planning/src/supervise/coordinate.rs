@@ -98,8 +98,11 @@ impl Tracker {
                         knots.extend_from_slice(timed.trajectory.knots());
                         timed.trajectory = Trajectory::from_knots(knots, radius).unwrap_or(timed.trajectory);
                     }
+                    for w in &mut timed.waits {
+                        w.for_robot = w.for_other.and_then(|k| others.get(k)).map(|(o, _)| o.clone());
+                    }
                     let first = timed.waits.first().cloned().map(|w| {
-                        let who = w.for_other.and_then(|k| others.get(k)).map(|(o, _)| o.clone());
+                        let who = w.for_robot.clone();
                         (w, who)
                     });
                     self.schedule.set(id, timed.trajectory, timed.waits, true, false);

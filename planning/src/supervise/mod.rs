@@ -172,6 +172,51 @@ impl Tracker {
         &self.schedule
     }
 
+    /// The schedule of map `map_id` as published on `{p}/schedule/{map_id}`: at most
+    /// `max_knots` knots per robot.
+    pub fn schedule_message(&self, map_id: &str, instance: &str, max_knots: usize) -> nomopp_proto::schedule::Schedule {
+        use nomopp_proto::schedule as wire;
+        let order = self.schedule.priority_order(map_id);
+        let robots = order
+            .iter()
+            .enumerate()
+            .filter_map(|(i, id)| {
+                let w = self.watches.get(*id)?;
+                let (traj, waits, scheduled) = self.schedule.itinerary(id)?;
+                let itinerary = traj.knots().iter().take(max_knots).map(|&(t, x, y)| wire::Knot { x, y, t }).collect();
+                let waits = waits.iter().map(|p| wire::PlannedWait { x: p.x, y: p.y, from_t: p.from_t, to_t: p.to_t, for_robot: p.for_robot.clone() }).collect();
+                let state = match w.hold {
+                    Hold::None => "driving",
+                    Hold::Waiting(_) => "waiting",
+                    Hold::Stopped(_) => "stopped",
+                };
+                Some(wire::ScheduledRobot {
+                    robot_id: id.to_string(),
+                    plan_id: w.plan_id.clone(),
+                    revision: w.revision,
+                    radius: w.robot.radius_m,
+                    state: state.to_string(),
+                    scheduled,
+                    priority: i as u32 + 1,
+                    itinerary,
+                    waits,
+                })
+            })
+            .collect();
+        let stamp = self.watches.values().filter(|w| w.map_id == map_id).filter_map(|w| w.examined_stamp).fold(f64::NEG_INFINITY, f64::max);
+        wire::Schedule {
+            map_id: map_id.to_string(),
+            instance: instance.to_string(),
+            stamp: if stamp.is_finite() { stamp } else { 0.0 },
+            coordination: match self.params.coordination {
+                Coordination::Schedule => "schedule",
+                Coordination::Reactive => "reactive",
+            }
+            .to_string(),
+            robots,
+        }
+    }
+
     /// `(promotions, waiting cycles broken)` so far.
     pub fn coordination_counts(&self) -> (u64, u64) {
         (self.promotions, self.cycles_broken)
@@ -403,7 +448,14 @@ impl Tracker {
                 m.extend(self.robots_off_schedule(world, id, &watch.map_id, matches!(r, coordinate::Retimed::Off)));
                 m
             }
-            None => self.movers_for(world, id, &watch.map_id, until, None),
+            None => {
+                // Reactive: what the schedule shows of it is its path driven at its speed.
+                let (s0, _, _) = project_onto_measured(&watch.path, &watch.arc, state.pose.x, state.pose.y, watch.progress_index);
+                let v = if matches!(watch.hold, Hold::None) { state.speed.max(0.0) } else { 0.0 };
+                let t = crate::predict::Trajectory::along_measured_until(&watch.path, &watch.arc, s0, state.stamp, v, watch.robot.radius_m, f64::INFINITY);
+                self.schedule.set(id, t, Vec::new(), false, false);
+                self.movers_for(world, id, &watch.map_id, until, None)
+            }
         };
         let on_schedule_wait = watch.waiting_for.as_ref().is_some_and(|w| w.scheduled) && matches!(watch.hold, Hold::Waiting(_));
         if !on_schedule_wait && self.hold_stands(id, &watch, &watched, &movers) {
