@@ -105,6 +105,7 @@ fn main() {
                 let (rx, ry, i) = point_at_arc_length(&path, sb - 6.0);
                 let movers = [Mover { id: "box".into(), trajectory: Trajectory::stationary(bx, by, 0.5), needs_sensing: true }];
                 let w = Watched {
+                    directions: None,
                     path: &path,
                     arc: &arc,
                     robot,

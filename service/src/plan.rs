@@ -110,7 +110,7 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
         ))),
         Some(p) if p.len() <= INLINE_DECODE_BYTES => {
             let bytes = p.to_bytes();
-            let decoded = validate::decode_plan_request_ext(&bytes, limits).and_then(refuse_tracked_reverse);
+            let decoded = validate::decode_plan_request_ext(&bytes, limits);
             decoded.map(|req| {
                 let map = ctx.world.map(&req.base.map_id);
                 Pending::Decoded(req, map)
@@ -166,7 +166,7 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
         Pending::Raw(bytes) => {
             let limits = *ctx.world.limits();
             let ext = tokio::task::spawn_blocking(move || {
-                validate::decode_plan_request_ext(&bytes, &limits).and_then(refuse_tracked_reverse)
+                validate::decode_plan_request_ext(&bytes, &limits)
             })
             .await
             .map_err(|e| Error::new(ErrorCode::Internal, format!("request decoding failed: {e}")))??;
@@ -238,6 +238,7 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
             robot: req.robot,
             allow_unknown,
             stamp: ctx.world.robot_state(&robot_id).map(|s| s.stamp),
+            directions: sol.directions.clone().map(Arc::new),
         };
         if let Err(reason) = ctx.world.track(tracked) {
             tracing::warn!(robot_id, plan_id, %reason, "plan answered but not tracked");
@@ -256,15 +257,4 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
         },
         directions: sol.directions,
     }))
-}
-
-/// Refuses a request for a tracked plan with reverse driving: local replanning repairs and
-/// predicts forward driving only, and a Replan carries no directions (docs/protocol.md).
-fn refuse_tracked_reverse(ext: PlanRequestExt) -> Result<PlanRequestExt, Error> {
-    if ext.base.track && ext.reverse.is_some_and(|r| r.enabled) {
-        return Err(Error::invalid(
-            "reverse driving with track: true is not supported: local replanning repairs forward-driven paths only",
-        ));
-    }
-    Ok(ext)
 }

@@ -719,6 +719,7 @@ mod tests {
             robot: nomopp_proto::msg::RobotParams::default(),
             allow_unknown: false,
             stamp: None,
+            directions: None,
         }
     }
 

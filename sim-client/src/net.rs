@@ -5,7 +5,7 @@
 //! means "no planner yet": [`request_plan`] retries with exponential backoff (50 ms doubling
 //! to 1 s) until its patience runs out. An `overloaded` answer is retried the same way; any
 //! other Error reply is final and returned as data, never a panic.
-use nomopp_proto::msg::{PlanRequest, PlanResponse};
+use nomopp_proto::msg::{PlanRequestExt, PlanResponseExt};
 use nomopp_proto::{keys, ErrorCode};
 use serde::Serialize;
 use std::time::{Duration, Instant};
@@ -33,7 +33,7 @@ impl PlanFailure {
 pub const GET_TIMEOUT: Duration = Duration::from_secs(15);
 
 /// One get on `{prefix}/plan/{robot_id}`; `Ok(None)` when nothing answered.
-async fn get_once(session: &Session, key: &str, body: &[u8]) -> Result<Option<PlanResponse>, PlanFailure> {
+async fn get_once(session: &Session, key: &str, body: &[u8]) -> Result<Option<PlanResponseExt>, PlanFailure> {
     let replies = session
         .get(key)
         .payload(body.to_vec())
@@ -45,7 +45,7 @@ async fn get_once(session: &Session, key: &str, body: &[u8]) -> Result<Option<Pl
         return Ok(None);
     };
     match reply.result() {
-        Ok(sample) => serde_json::from_slice::<PlanResponse>(&sample.payload().to_bytes())
+        Ok(sample) => serde_json::from_slice::<PlanResponseExt>(&sample.payload().to_bytes())
             .map(Some)
             .map_err(|e| PlanFailure::new("bad_reply", format!("PlanResponse: {e}"))),
         Err(err) => match serde_json::from_slice::<nomopp_proto::Error>(&err.payload().to_bytes()) {
@@ -63,9 +63,9 @@ pub async fn request_plan(
     session: &Session,
     prefix: &str,
     robot_id: &str,
-    req: &PlanRequest,
+    req: &PlanRequestExt,
     patience: Duration,
-) -> Result<PlanResponse, PlanFailure> {
+) -> Result<PlanResponseExt, PlanFailure> {
     let key = keys::plan(prefix, robot_id);
     let body = serde_json::to_vec(req).map_err(|e| PlanFailure::new("internal", e.to_string()))?;
     let deadline = Instant::now() + patience;

@@ -37,7 +37,7 @@ use crate::scenario::{RobotSpec, Scenario};
 use crate::truth::{clearance, disc_hits_wall, discs_overlap, Contact};
 use crate::vehicle::{Applied, Car, CarParams, Follower, Mode};
 use nomopp_proto::keys;
-use nomopp_proto::msg::{PlanRequest, PlanResponse, Pose, Replan, RobotState};
+use nomopp_proto::msg::{PlanRequest, PlanRequestExt, PlanResponseExt, Pose, Replan, ReverseMotion, RobotState};
 use nomopp_planning::grid::OccupancyGrid;
 use nomopp_net::MapPublisher;
 use rand::{Rng, SeedableRng};
@@ -228,7 +228,16 @@ impl SimRobot {
         }
     }
 
-    fn request(&self, map_id: &str, opts: &SimOptions) -> PlanRequest {
+    /// The plan request from where the robot is. A re-plan (after a stop, or the planner's
+    /// return) may drive backward: a car that braked to a stop facing a rack can only leave
+    /// backing out, and the simulated car can.
+    fn request(&self, map_id: &str, opts: &SimOptions) -> PlanRequestExt {
+        let replan = self.follower.is_some() || !self.trace.global_path.is_empty();
+        let reverse = replan.then_some(ReverseMotion { enabled: true, penalty: None, switch_penalty_m: None });
+        PlanRequestExt { base: self.request_v1(map_id, opts), reverse }
+    }
+
+    fn request_v1(&self, map_id: &str, opts: &SimOptions) -> PlanRequest {
         let mut robot = self.spec.robot;
         robot.radius = Some(self.params.radius_m + opts.plan_margin_m.max(0.0));
         PlanRequest {
@@ -258,7 +267,7 @@ impl SimRobot {
     }
 }
 
-type PlanReply = (usize, u64, Result<PlanResponse, PlanFailure>);
+type PlanReply = (usize, u64, Result<PlanResponseExt, PlanFailure>);
 
 /// The simulator: one zenoh session, the published map, the Replan and liveliness
 /// subscriptions; [`Sim::run`] plays one run.
@@ -456,8 +465,10 @@ impl Sim {
                 }
                 match res {
                     Ok(plan) => {
+                        let dirs = plan.directions.unwrap_or_default();
+                        let plan = plan.base;
                         r.outcome.replanning_time_s += plan.planning_time_s;
-                        r.follower = Some(Follower::new(plan.plan_id.clone(), plan.path.clone(), &r.car.pose));
+                        r.follower = Some(Follower::with_directions(plan.plan_id.clone(), plan.path.clone(), &dirs, &r.car.pose));
                         r.trace.later_paths.push(plan.path);
                         r.phase = Phase::Following;
                         r.failures = 0;
@@ -625,7 +636,7 @@ impl Sim {
                     let state = RobotState {
                         map_id: sc.map_id.clone(),
                         pose: r.car.pose,
-                        speed: r.car.speed,
+                        speed: r.car.speed.abs(),
                         stamp: self.epoch + t,
                         plan_id: r.follower.as_ref().map(|f| f.plan_id.clone()),
                         session: Some(run_session.clone()),
@@ -708,7 +719,9 @@ impl Sim {
     }
 }
 
-fn adopt_first(r: &mut SimRobot, plan: PlanResponse, grid: &OccupancyGrid) {
+fn adopt_first(r: &mut SimRobot, plan: PlanResponseExt, grid: &OccupancyGrid) {
+    let dirs = plan.directions.unwrap_or_default();
+    let plan = plan.base;
     r.outcome.global_path_length = path_length(&plan.path);
     r.outcome.global_path_min_clearance_m = plan
         .path
@@ -717,7 +730,7 @@ fn adopt_first(r: &mut SimRobot, plan: PlanResponse, grid: &OccupancyGrid) {
         .fold(f64::INFINITY, f64::min);
     r.outcome.global_planning_time_s = plan.planning_time_s;
     r.trace.global_path = plan.path.clone();
-    r.follower = Some(Follower::new(plan.plan_id, plan.path, &r.car.pose));
+    r.follower = Some(Follower::with_directions(plan.plan_id, plan.path, &dirs, &r.car.pose));
     r.phase = Phase::Following;
 }
 

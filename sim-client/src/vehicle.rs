@@ -5,17 +5,19 @@
 //! the acceleration limit, the steering angle is limited by the minimum turning radius
 //! (`tan(delta_max) = wheelbase / min_turning_radius`), and the pose advances along the exact
 //! arc of curvature `tan(delta) / wheelbase` (the bicycle model with its rear axle at the
-//! pose). Forward driving only, as the planners plan.
+//! pose). It drives backward too (a negative speed), on the segments a plan with the
+//! reverse extension flags `reverse`: it comes to rest at each cusp and sets off the other way.
 //!
 //! **Follower.** Keeps the plan being followed (its id, revision and path), how far along it
 //! the robot is (arc length of its projection, searched in a window ahead so a path that
 //! passes near itself does not make it jump), and a mode: driving, waiting until a time,
-//! stopped, or done. Steering is [`Tracker::Feedforward`] by default (the path's curvature
+//! stopped, or done; and the stretch of one driving direction it is on (between cusps).
+//! Steering is [`Tracker::Feedforward`] by default (the path's curvature
 //! plus lateral/heading feedback with gains set by the lookahead) or classic pure pursuit
 //! ([`Tracker::PurePursuit`]: the arc to the path point `lookahead` ahead, curvature
 //! `2 * y_local / d^2`), which cuts corners by a few centimetres and so touches walls on
 //! plans that pass them closer than that. Speed slows to stop at the path's end.
-use nomopp_proto::msg::{Pose, Replan, ReplanAction};
+use nomopp_proto::msg::{Direction, Pose, Replan, ReplanAction};
 use nomopp_planning::predict::cumulative_arc;
 
 /// Curvature reserve of the car over the planner's minimum turning radius.
@@ -40,6 +42,8 @@ pub struct CarParams {
     pub goal_tolerance_m: f64,
     /// Path tracking law. Default [`Tracker::Feedforward`].
     pub tracker: Tracker,
+    /// Top speed driving backward, m/s. Default 0.5.
+    pub reverse_speed_mps: f64,
 }
 
 /// How the follower steers onto its path.
@@ -68,6 +72,7 @@ impl CarParams {
             lookahead_m: 0.6,
             goal_tolerance_m: 0.25,
             tracker: Tracker::Feedforward,
+            reverse_speed_mps: 0.5,
         }
     }
     /// Largest curvature the car can drive, 1/m: 5% tighter than the turning radius the
@@ -83,7 +88,7 @@ impl CarParams {
 pub struct Car {
     /// Pose of the rear axle centre (the disc's centre).
     pub pose: Pose,
-    /// Speed, m/s (>= 0).
+    /// Speed, m/s: negative while driving backward.
     pub speed: f64,
 }
 
@@ -93,20 +98,21 @@ impl Car {
         Car { pose, speed: 0.0 }
     }
 
-    /// Advances `dt` seconds towards `target_speed` with steering for `curvature`; returns
-    /// the distance driven.
+    /// Advances `dt` seconds towards `target_speed` (negative: backward) with steering for
+    /// `curvature` (of the bicycle: while backing, a positive curvature turns the body
+    /// clockwise); returns the distance driven.
     pub fn step(&mut self, p: &CarParams, target_speed: f64, curvature: f64, dt: f64) -> f64 {
-        let target = target_speed.clamp(0.0, p.speed_mps);
+        let target = target_speed.clamp(-p.reverse_speed_mps.min(p.speed_mps), p.speed_mps);
         let dv = (target - self.speed).clamp(-p.accel_mps2 * dt, p.accel_mps2 * dt);
         let v0 = self.speed;
-        self.speed = (self.speed + dv).max(0.0);
+        self.speed += dv;
         let ds = 0.5 * (v0 + self.speed) * dt;
         // Steering angle limited by the turning radius, then the bicycle's curvature.
         let delta_max = (p.wheelbase_m * p.max_curvature()).atan();
         let delta = (p.wheelbase_m * curvature).atan().clamp(-delta_max, delta_max);
         let k = delta.tan() / p.wheelbase_m;
         self.pose = arc(&self.pose, k, ds);
-        ds
+        ds.abs()
     }
 }
 
@@ -168,6 +174,29 @@ pub struct Follower {
     progress_m: f64,
     /// What it is doing.
     pub mode: Mode,
+    /// Stretches of one driving direction: `(from, to, backward)` in arc length.
+    stretches: Vec<(f64, f64, bool)>,
+    /// The stretch it is driving.
+    stretch: usize,
+}
+
+/// The stretches of one driving direction of a path with `directions` (one per pose, the
+/// direction from that pose to the next; empty: all forward).
+fn stretches(cum: &[f64], directions: &[Direction]) -> Vec<(f64, f64, bool)> {
+    let end = cum.last().copied().unwrap_or(0.0);
+    if directions.len() != cum.len() || directions.iter().all(|d| *d == Direction::Forward) {
+        return vec![(0.0, end, false)];
+    }
+    let mut out = Vec::new();
+    let mut start = 0usize;
+    for i in 1..cum.len() {
+        if directions[i] != directions[start] && i < cum.len() - 1 {
+            out.push((cum[start], cum[i], directions[start] == Direction::Reverse));
+            start = i;
+        }
+    }
+    out.push((cum[start], end, directions[start] == Direction::Reverse));
+    out
 }
 
 /// Nearest point of segment `a`-`b` to `(x, y)`: (distance, parameter in [0, 1]).
@@ -179,14 +208,28 @@ fn project(a: &Pose, b: &Pose, x: f64, y: f64) -> (f64, f64) {
 }
 
 impl Follower {
-    /// Starts following `path` (at least one pose) of plan `plan_id` from the robot at `pose`.
-    pub fn new(plan_id: impl Into<String>, mut path: Vec<Pose>, pose: &Pose) -> Self {
+    /// Starts following `path` (at least one pose) of plan `plan_id` from the robot at `pose`,
+    /// every segment forward.
+    pub fn new(plan_id: impl Into<String>, path: Vec<Pose>, pose: &Pose) -> Self {
+        Self::with_directions(plan_id, path, &[], pose)
+    }
+
+    /// [`Follower::new`] with the plan's driving directions (one per pose; empty: forward).
+    pub fn with_directions(plan_id: impl Into<String>, mut path: Vec<Pose>, directions: &[Direction], pose: &Pose) -> Self {
         if path.is_empty() {
             path.push(*pose);
         }
-        let mut f = Follower { plan_id: plan_id.into(), revision: 0, cum: cumulative_arc(&path), path, progress_m: 0.0, mode: Mode::Driving };
-        f.progress_m = f.nearest_s(pose, 0.0, f64::INFINITY);
+        let cum = cumulative_arc(&path);
+        let stretches = stretches(&cum, directions);
+        let mut f = Follower { plan_id: plan_id.into(), revision: 0, cum, path, progress_m: 0.0, mode: Mode::Driving, stretches, stretch: 0 };
+        let (a, b, _) = f.stretches[0];
+        f.progress_m = f.nearest_s(pose, a, b);
         f
+    }
+
+    /// Whether it is driving backward now (on a backward stretch).
+    pub fn backward(&self) -> bool {
+        self.stretches.get(self.stretch).is_some_and(|s| s.2)
     }
 
     /// The path being followed.
@@ -241,10 +284,15 @@ impl Follower {
         (a.x + t * (b.x - a.x), a.y + t * (b.y - a.y))
     }
 
-    /// The path's frame at arc length `s`: position, tangent heading and curvature. Pose
-    /// headings are used when they agree with the segment's direction (within 0.35 rad),
-    /// else the segment's direction (paths whose headings are not along travel).
+    /// The path's frame at arc length `s`: position, heading of the travel and curvature.
+    /// Pose headings (turned round on a backward stretch, where they point against the
+    /// travel) are used when they agree with the segment's direction (within 0.35 rad), else
+    /// the segment's direction (paths whose headings are not along travel).
     pub fn frame_at(&self, s: f64) -> (f64, f64, f64, f64) {
+        self.frame_along(s, false)
+    }
+
+    fn frame_along(&self, s: f64, backward: bool) -> (f64, f64, f64, f64) {
         let n = self.path.len();
         if n < 2 {
             let p = self.path[0];
@@ -260,10 +308,12 @@ impl Follower {
         let t = if seg > 0.0 { (s - self.cum[i]) / seg } else { 0.0 };
         let chord = (b.y - a.y).atan2(b.x - a.x);
         let wrap = nomopp_proto::validate::wrap_angle;
-        let consistent = seg > 1e-9 && wrap(a.theta - chord).abs() < 0.35 && wrap(b.theta - chord).abs() < 0.35;
+        let turn = if backward { std::f64::consts::PI } else { 0.0 };
+        let (ta, tb) = (wrap(a.theta + turn), wrap(b.theta + turn));
+        let consistent = seg > 1e-9 && wrap(ta - chord).abs() < 0.35 && wrap(tb - chord).abs() < 0.35;
         let (th, k) = if consistent {
-            let d = wrap(b.theta - a.theta);
-            (wrap(a.theta + t * d), d / seg)
+            let d = wrap(tb - ta);
+            (wrap(ta + t * d), d / seg)
         } else {
             (chord, 0.0)
         };
@@ -278,8 +328,14 @@ impl Follower {
                 self.mode = Mode::Driving;
             }
         }
-        // Progress: nearest point in a window around the last one.
-        self.progress_m = self.nearest_s(&car.pose, self.progress_m - 0.5, self.progress_m + 2.0 + p.lookahead_m);
+        // Progress: nearest point in a window around the last one, on the stretch it drives.
+        let (sa, sb, back) = self.stretches.get(self.stretch).copied().unwrap_or((0.0, self.length(), false));
+        self.progress_m = self.nearest_s(&car.pose, (self.progress_m - 0.5).max(sa), (self.progress_m + 2.0 + p.lookahead_m).min(sb));
+        // At a cusp: once at rest at the stretch's end, set off the other way.
+        if self.stretch + 1 < self.stretches.len() && sb - self.progress_m <= 0.05 && car.speed.abs() < 0.05 {
+            self.stretch += 1;
+            return self.command(car, p, now, dt);
+        }
         let goal = self.path[self.path.len() - 1];
         let to_goal = (goal.x - car.pose.x).hypot(goal.y - car.pose.y);
         let remaining = (self.length() - self.progress_m).max(0.0);
@@ -289,11 +345,15 @@ impl Follower {
         if self.mode == Mode::Done {
             return (0.0, 0.0);
         }
+        // Backing: steer the car turned round (heading + pi) along the path's frame turned
+        // round; the bicycle's curvature is then the opposite of that car's.
+        let flip = |th: f64| nomopp_proto::validate::wrap_angle(th + std::f64::consts::PI);
+        let body = if back { Pose { theta: flip(car.pose.theta), ..car.pose } } else { car.pose };
         let k = match p.tracker {
             Tracker::PurePursuit => {
-                let (lx, ly) = self.point_at(self.progress_m + p.lookahead_m);
-                let (c, s) = (car.pose.theta.cos(), car.pose.theta.sin());
-                let (dx, dy) = (lx - car.pose.x, ly - car.pose.y);
+                let (lx, ly) = self.point_at((self.progress_m + p.lookahead_m).min(sb));
+                let (c, s) = (body.theta.cos(), body.theta.sin());
+                let (dx, dy) = (lx - body.x, ly - body.y);
                 let (xl, yl) = (c * dx + s * dy, -s * dx + c * dy);
                 let d2 = xl * xl + yl * yl;
                 if d2 < 1e-12 {
@@ -306,27 +366,32 @@ impl Follower {
                 // The path's own curvature, plus feedback on lateral and heading error with
                 // gains from the lookahead L (critically damped over a distance of L).
                 // Feedforward: the mean curvature over the arc the coming step drives.
-                let (px, py, pth, _) = self.frame_at(self.progress_m);
-                let ds = (car.speed.max(0.1) * dt).max(1e-3);
-                let (_, _, pth2, _) = self.frame_at(self.progress_m + ds);
+                let (px, py, pth, _) = self.frame_along(self.progress_m, back);
+                let ds = (car.speed.abs().max(0.1) * dt).max(1e-3);
+                let (_, _, pth2, _) = self.frame_along((self.progress_m + ds).min(sb.max(self.progress_m + 1e-3)), back);
                 let kref = nomopp_proto::validate::wrap_angle(pth2 - pth) / ds;
-                let (dx, dy) = (car.pose.x - px, car.pose.y - py);
+                let (dx, dy) = (body.x - px, body.y - py);
                 let e_y = -pth.sin() * dx + pth.cos() * dy;
-                let e_th = nomopp_proto::validate::wrap_angle(car.pose.theta - pth);
+                let e_th = nomopp_proto::validate::wrap_angle(body.theta - pth);
                 let l = p.lookahead_m;
                 kref - e_y / (l * l) - 2.0 * e_th / l
             }
         };
         let k = k.clamp(-p.max_curvature(), p.max_curvature());
+        let k = if back { -k } else { k };
         if self.mode != Mode::Driving {
             // Waiting or held: brake, but keep steering along the path while still rolling
             // (braking straight on a curve runs the car off it, into the wall beside it).
             return (0.0, k);
         }
-        // Slow down to stop at the end: v^2 = 2 a d, and a little creep to get there.
-        let stop_dist = remaining.max(to_goal);
-        let v = p.speed_mps.min((2.0 * p.accel_mps2 * stop_dist).sqrt()).max(0.15_f64.min(p.speed_mps));
-        (v, k)
+        // Slow down to stop at the end of the stretch (a cusp or the goal): v^2 = 2 a d, and a
+        // little creep to get there.
+        let last = self.stretch + 1 >= self.stretches.len();
+        let stop_dist = if last { remaining.max(to_goal) } else { (sb - self.progress_m).max(0.0) };
+        let top = if back { p.reverse_speed_mps.min(p.speed_mps) } else { p.speed_mps };
+        let creep = if last || stop_dist > 0.05 { 0.15_f64.min(top) } else { 0.0 };
+        let v = top.min((2.0 * p.accel_mps2 * stop_dist).sqrt()).max(creep);
+        (if back { -v } else { v }, k)
     }
 
     /// Holds the robot until [`Follower::resume`] (planner lost).
@@ -343,14 +408,24 @@ impl Follower {
         }
     }
 
-    /// Replaces the path (a follow), re-projecting the robot on it.
-    fn set_path(&mut self, mut path: Vec<Pose>, pose: &Pose) {
+    /// Replaces the path (a follow) and its directions, re-projecting the robot on it: on the
+    /// stretch of the direction it is driving nearest to it.
+    fn set_path(&mut self, mut path: Vec<Pose>, directions: &[Direction], pose: &Pose) {
         if path.is_empty() {
             path.push(*pose);
         }
+        let backward = self.backward();
         self.cum = cumulative_arc(&path);
         self.path = path;
+        self.stretches = stretches(&self.cum, directions);
         self.progress_m = self.nearest_s(pose, 0.0, f64::INFINITY);
+        let here = self.progress_m;
+        self.stretch = self
+            .stretches
+            .iter()
+            .position(|&(a, b, back)| here >= a - 1e-9 && here <= b + 1e-9 && back == backward)
+            .or_else(|| self.stretches.iter().position(|&(a, b, _)| here >= a - 1e-9 && here <= b + 1e-9))
+            .unwrap_or(0);
     }
 
     /// Applies a Replan for this plan (others and old revisions are ignored).
@@ -374,7 +449,8 @@ impl Follower {
         }
         self.revision = r.revision;
         if let Some(p) = new_path {
-            self.set_path(p, pose);
+            let dirs = r.directions.as_deref().filter(|d| d.len() == p.len()).unwrap_or(&[]);
+            self.set_path(p, dirs, pose);
         }
         match r.action {
             ReplanAction::Follow => {
@@ -622,5 +698,66 @@ mod tests {
         assert_eq!(f.apply(&go, &car.pose, 13.0), Applied::Followed);
         drive(&mut f, &mut car, &p, 13.0, 2.0, 0.05);
         assert!(car.pose.x > x + 0.5);
+    }
+
+    /// Drives `f` until it is done (or `t_max`), returning the car and the farthest it ever
+    /// was from its path, judged against the path's segments.
+    fn drive_home(f: &mut Follower, car: &mut Car, p: &CarParams, t_max: f64) -> f64 {
+        let path = f.path().to_vec();
+        let (mut t, dt) = (0.0, 0.01);
+        let mut worst = 0.0f64;
+        while t < t_max && f.mode != Mode::Done {
+            let (v, k) = f.command(car, p, t, dt);
+            car.step(p, v, k, dt);
+            let off = path.windows(2).map(|w| project(&w[0], &w[1], car.pose.x, car.pose.y).0).fold(f64::INFINITY, f64::min);
+            worst = worst.max(off);
+            t += dt;
+        }
+        worst
+    }
+
+    #[test]
+    fn the_car_backs_out_along_a_reverse_plan_and_sets_off_forward_at_the_cusp() {
+        use nomopp_planning::collision::Env;
+        use nomopp_planning::grid::OccupancyGrid;
+        use nomopp_planning::search::hybrid_astar::{HybridAstar, HybridAstarParams, ReverseParams};
+        use nomopp_planning::search::{Budget, Planner, Problem, RobotModel};
+        // A 1 m wide dead-end bay east of x = 9 m: nose in at its end, the goal in the room
+        // facing north. Only backing out leaves it.
+        let mut g = OccupancyGrid::free(160, 100, 0.1, (0.0, 0.0)).unwrap();
+        for cy in 0..100 {
+            for cx in 90..160 {
+                if !((45..55).contains(&cy) && cx < 150) {
+                    g.set(cx, cy, 100);
+                }
+            }
+        }
+        let env = Env::new(std::sync::Arc::new(g), false);
+        let planner = HybridAstar::new(HybridAstarParams { reverse: ReverseParams { enabled: true, ..Default::default() }, ..Default::default() });
+        let pb = Problem {
+            start: Pose::new(14.0, 5.0, 0.0),
+            goal: Pose::new(4.0, 6.0, std::f64::consts::FRAC_PI_2),
+            robot: RobotModel { radius_m: 0.3, min_turning_radius_m: 1.0 },
+        };
+        let sol = planner.plan(&pb, &env, &Budget::with_time_limit(20.0)).expect("a reverse plan");
+        let dirs = sol.directions.clone().expect("it backs out");
+        let p = CarParams::new(0.3, 1.0, 1.0);
+        let mut car = Car::at(pb.start);
+        let mut f = Follower::with_directions("p1", sol.path.clone(), &dirs, &car.pose);
+        assert!(f.backward(), "it sets off backward");
+        let worst = drive_home(&mut f, &mut car, &p, 120.0);
+        assert_eq!(f.mode, Mode::Done, "not home: {:?}", car.pose);
+        assert!((car.pose.x - 4.0).hypot(car.pose.y - 6.0) < p.goal_tolerance_m + 0.05, "{:?}", car.pose);
+        assert!(worst < 0.1, "off its path by {worst} m");
+        // Its disc never touched the walls on the way.
+        let mut car = Car::at(pb.start);
+        let mut f = Follower::with_directions("p1", sol.path, &dirs, &car.pose);
+        let (mut t, dt) = (0.0, 0.01);
+        while t < 120.0 && f.mode != Mode::Done {
+            let (v, k) = f.command(&car, &p, t, dt);
+            car.step(&p, v, k, dt);
+            assert!(env.disc_free(car.pose.x, car.pose.y, 0.3 - 0.02), "wall at {:?} (t = {t})", car.pose);
+            t += dt;
+        }
     }
 }

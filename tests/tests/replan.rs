@@ -238,8 +238,10 @@ async fn stale_and_out_of_order_updates_are_ignored() {
 }
 
 #[tokio::test(flavor = "multi_thread")]
-async fn two_robots_crossing_get_one_resolution_by_priority() {
-    let h = Harness::start(settings("replan_fleet")).await;
+async fn two_robots_crossing_get_one_resolution_by_priority_when_reactive() {
+    let mut st = settings("replan_fleet");
+    st.replan.coordination = nomopp_planning::replan::Coordination::Reactive;
+    let h = Harness::start(st).await;
     let mut map = open_map(300, 200, 0.1);
     block(&mut map, 0..1, 0..1);
     h.put_map("floor", &map).await;
@@ -259,6 +261,73 @@ async fn two_robots_crossing_get_one_resolution_by_priority() {
     h.stop().await.unwrap();
 }
 
+/// Where an itinerary puts its robot at world time `t` (standing before the first knot and
+/// after the last).
+fn at_time(knots: &[nomopp_proto::schedule::Knot], t: f64) -> (f64, f64) {
+    let first = knots[0];
+    if t <= first.t {
+        return (first.x, first.y);
+    }
+    for w in knots.windows(2) {
+        if t <= w[1].t {
+            let f = if w[1].t > w[0].t { (t - w[0].t) / (w[1].t - w[0].t) } else { 1.0 };
+            return (w[0].x + f * (w[1].x - w[0].x), w[0].y + f * (w[1].y - w[0].y));
+        }
+    }
+    let last = knots[knots.len() - 1];
+    (last.x, last.y)
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn two_robots_crossing_on_the_schedule_get_itineraries_that_never_meet() {
+    let h = Harness::start(settings("replan_schedule")).await;
+    let mut map = open_map(300, 200, 0.1);
+    block(&mut map, 0..1, 0..1);
+    h.put_map("floor", &map).await;
+    let schedules = within("schedule subscriber", h.client.declare_subscriber(keys::schedule(h.prefix(), "floor"))).await.unwrap();
+    let a = tracked_plan(&h, "r1", "floor", (2.0, 8.0, 0.0), (27.0, 8.0, 0.0)).await;
+    let b = tracked_plan(&h, "r2", "floor", (9.0, 18.0, -std::f64::consts::FRAC_PI_2), (9.0, 1.5, -std::f64::consts::FRAC_PI_2)).await;
+    // The same crossing as the reactive test: driven as planned they would meet near (9, 8).
+    // r2 reports first, then r1, then r2 again three seconds on: each state re-times the
+    // robot that sent it against those it gives way to.
+    state(&h, "r2", &b, b.path[0], 1.0, -3.0).await;
+    state(&h, "r1", &a, a.path[0], 1.0, 0.0).await;
+    h.examined("r1", 0.0).await;
+    let mut s = 0.0;
+    let mut at = 0;
+    while s < 3.0 && at + 1 < b.path.len() {
+        s += (b.path[at + 1].x - b.path[at].x).hypot(b.path[at + 1].y - b.path[at].y);
+        at += 1;
+    }
+    state(&h, "r2", &b, b.path[at], 1.0, 0.0).await;
+    h.examined("r2", 0.0).await;
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
+    let schedule = loop {
+        let left = deadline.saturating_duration_since(tokio::time::Instant::now());
+        let sample = tokio::time::timeout(left, schedules.recv_async())
+            .await
+            .expect("a schedule with both robots timed")
+            .expect("schedule subscriber open");
+        let s: nomopp_proto::schedule::Schedule = serde_json::from_slice(&sample.payload().to_bytes()).expect("Schedule JSON");
+        if s.stamp >= 0.0 && s.robots.len() == 2 && s.robots.iter().all(|r| !r.itinerary.is_empty()) && s.robots.iter().any(|r| r.scheduled) {
+            break s;
+        }
+    };
+    assert_eq!(schedule.coordination, "schedule");
+    let (r1, r2) = (&schedule.robots[0], &schedule.robots[1]);
+    let clear = r1.radius + r2.radius;
+    let end = r1.itinerary.last().unwrap().t.max(r2.itinerary.last().unwrap().t);
+    let mut t = schedule.stamp;
+    let mut closest = f64::INFINITY;
+    while t <= end {
+        let (p, q) = (at_time(&r1.itinerary, t), at_time(&r2.itinerary, t));
+        closest = closest.min((p.0 - q.0).hypot(p.1 - q.1));
+        t += 0.05;
+    }
+    assert!(closest >= clear, "itineraries come within {closest:.2} m of each other (discs need {clear:.2} m)");
+    h.stop().await.unwrap();
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn a_new_map_version_rechecks_tracked_paths() {
     let h = Harness::start(settings("replan_map")).await;
@@ -274,5 +343,43 @@ async fn a_new_map_version_rechecks_tracked_paths() {
     assert_eq!(r.action, ReplanAction::Follow);
     assert_eq!(r.reason.kind, "map_changed");
     check_on(&map, &r.path, plan.path[0], *plan.path.last().unwrap());
+    h.stop().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_tracked_reverse_plan_is_watched_with_its_directions() {
+    let h = Harness::start(settings("replan_reverse")).await;
+    // A 1 m wide dead-end bay east of x = 9 m in a 16 x 10 m room.
+    let mut map = open_map(160, 100, 0.1);
+    block(&mut map, 90..160, 0..45);
+    block(&mut map, 90..160, 55..100);
+    block(&mut map, 150..160, 45..55);
+    h.put_map("garage", &map).await;
+    let mut body = request("garage", "hybrid_astar", (14.0, 5.0, 0.0), (4.0, 6.0, std::f64::consts::FRAC_PI_2));
+    body["robot"] = serde_json::json!({"radius": R, "min_turning_radius": 1.0, "speed": 1.0});
+    body["time_limit_s"] = serde_json::json!(5.0);
+    body["reverse"] = serde_json::json!({"enabled": true});
+    let plan = h.plan_ext("r1", &body).await.expect("a tracked reverse plan");
+    let dirs = plan.directions.clone().expect("it backs out of the bay");
+    let sub = replans(&h, "r1").await;
+    // The robot has backed out of the bay and stands at the cusp, facing the room. A box
+    // three metres ahead on the forward part of its way (in view): the Replan around it
+    // keeps the backward stretch as it was and says so.
+    let cusp = dirs.iter().position(|d| *d == nomopp_proto::msg::Direction::Forward).expect("it drives forward after backing out");
+    assert!(cusp > 0 && dirs[..cusp].iter().all(|d| *d == nomopp_proto::msg::Direction::Reverse));
+    let path = &plan.base.path;
+    let along = |i: usize| -> f64 { path[..=i].windows(2).map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y)).sum() };
+    let now = along(cusp) / 0.5;
+    state(&h, "r1", &plan.base, path[cusp], 0.5, now).await;
+    let ahead = (cusp..path.len()).find(|&i| along(i) - along(cusp) >= 3.0).expect("three metres of forward path");
+    let at = path[ahead];
+    obstacle(&h, "garage", "box", Obstacle { x: at.x, y: at.y, radius: 0.3, vx: 0.0, vy: 0.0, stamp: now }).await;
+
+    let r = next_replan(&sub, Duration::from_secs(10)).await.expect("a replan for the box");
+    let rd = r.directions.as_ref().expect("a Replan of a path that backs up carries its directions");
+    assert_eq!(rd.len(), r.path.len());
+    let f = r.from_index as usize;
+    assert_eq!(&rd[..f], &dirs[..f], "the stretch before the splice keeps its directions");
+    assert!(rd[..f].contains(&nomopp_proto::msg::Direction::Reverse), "the backward stretch is not replaced");
     h.stop().await.unwrap();
 }

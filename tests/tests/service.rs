@@ -138,15 +138,18 @@ async fn reverse_driving_is_planned_over_the_wire_when_asked() {
     let fwd = h.plan_ext("r2", &open).await.expect("a forward plan");
     assert!(fwd.directions.is_none(), "{:?}", fwd.directions);
 
-    // Reverse is refused where it cannot be honoured: another planner, a tracked plan
-    // (local replanning repairs forward paths), a penalty below 1.
+    // A tracked reverse plan is watched with its directions (a car that braked to a stop
+    // facing a wall backs out).
+    let mut tracked = req.clone();
+    tracked["track"] = json!(true);
+    let t = h.plan_ext("r1", &tracked).await.expect("a tracked reverse plan");
+    let held = h.world.tracked_plan("r1").expect("tracked");
+    assert_eq!(held.plan_id, t.base.plan_id);
+    assert_eq!(held.directions.as_deref(), t.directions.as_ref(), "the tracked plan keeps its directions");
+    // Reverse is refused where it cannot be honoured: another planner, a penalty below 1.
     let mut astar = req.clone();
     astar["planner"] = json!("astar");
     assert_eq!(code(h.plan("r1", &astar).await), ErrorCode::InvalidRequest);
-    let mut tracked = req.clone();
-    tracked["track"] = json!(true);
-    assert_eq!(code(h.plan("r1", &tracked).await), ErrorCode::InvalidRequest);
-    assert!(h.world.tracked_plan("r1").is_none());
     let mut low = req.clone();
     low["reverse"] = json!({"enabled": true, "penalty": 0.5});
     assert_eq!(code(h.plan("r1", &low).await), ErrorCode::InvalidRequest);

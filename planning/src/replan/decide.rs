@@ -6,6 +6,7 @@ use super::types::{effective_speed, Conflict, Decision, Mover, Repair, RepairPro
 use super::wait::{stands_still, wait_or_why, NoWait};
 use crate::collision::Env;
 use crate::predict::{cumulative_arc, project_onto_measured};
+use nomopp_proto::msg::Direction;
 
 /// Index of the first pose at or after arc length `s` (the last pose if past the end).
 fn index_at_or_after(arc: &[f64], s: f64) -> usize {
@@ -91,6 +92,10 @@ fn try_repair(
         if rejoin_index >= path.len() || from_index >= rejoin_index {
             return None;
         }
+        // The repair drives forward: a stretch with a backward segment (or a cusp) stays.
+        if w.directions.is_some_and(|d| d.get(from_index..=rejoin_index).is_some_and(|s| s.iter().any(|x| *x == Direction::Reverse))) {
+            return None;
+        }
         let s_from = w.arc[from_index];
         let problem = RepairProblem {
             from: path[from_index],
@@ -109,7 +114,8 @@ fn try_repair(
         new_path.extend_from_slice(&path[rejoin_index + 1..]);
         // The whole new path must be clear from now on, not only the sub-path.
         let new_arc = cumulative_arc(&new_path);
-        let check = Watched { path: &new_path, arc: &new_arc, progress_index: w.progress_index.min(from_index), ..*w };
+        let new_dirs = w.directions.map(|d| splice_directions(d, from_index, rejoin_index, sub.len()));
+        let check = Watched { path: &new_path, arc: &new_arc, progress_index: w.progress_index.min(from_index), directions: new_dirs.as_deref(), ..*w };
         if earliest_conflict(&check, movers, params).is_none() {
             return Some(Decision::Follow {
                 conflict: conflict.clone(),
@@ -124,3 +130,10 @@ fn try_repair(
     None
 }
 
+/// The directions of a path spliced at `[from, rejoin]` with `sub_len` forward poses.
+pub fn splice_directions(old: &[Direction], from: usize, rejoin: usize, sub_len: usize) -> Vec<Direction> {
+    let mut d = old[..from.min(old.len())].to_vec();
+    d.extend(std::iter::repeat_n(Direction::Forward, sub_len));
+    d.extend_from_slice(old.get(rejoin + 1..).unwrap_or(&[]));
+    d
+}

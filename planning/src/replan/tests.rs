@@ -29,6 +29,7 @@ fn watched(path: &[Pose], stamp: f64) -> Watched<'_> {
         stamp,
         progress_index: 0,
         lag_s: 0.0,
+        directions: None,
     }
 }
 

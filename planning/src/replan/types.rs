@@ -6,6 +6,7 @@ use crate::geom::Pose;
 use crate::predict::Trajectory;
 use crate::search::RobotModel;
 use crate::sensing::Sensor;
+use nomopp_proto::msg::Direction;
 
 /// Tunables of the decision, with the documented defaults.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -131,6 +132,9 @@ pub struct Watched<'a> {
     /// run faster than the service's clock). The robot keeps driving meanwhile, so repairs
     /// start and waits are judged that much further along. 0 for a decision acted on at once.
     pub lag_s: f64,
+    /// The driving direction from each pose of `path` (the reverse extension), if any
+    /// segment is driven backward: a repair never replaces a stretch that holds one.
+    pub directions: Option<&'a [Direction]>,
 }
 
 /// A predicted conflict, as reported in a Replan's reason.

@@ -405,6 +405,7 @@ impl Tracker {
             stamp: state.stamp,
             progress_index: progress,
             lag_s: self.lag_s(id),
+            directions: watch.directions.as_deref().map(Vec::as_slice),
         };
         let scheduled = self.params.coordination == Coordination::Schedule;
         // Only one mover changed. If nothing was to be done before and that one predicts no
@@ -432,9 +433,11 @@ impl Tracker {
             why.at = None;
             why.time_to_collision_s = None;
             let d = Draft::spliced(why, step.from_index, step.rejoin_index, step.subpath.clone(), step.path.clone());
+            if let Some(w) = self.watches.get_mut(id) {
+                w.splice_path(step.path.clone(), step.from_index, step.rejoin_index, step.subpath.len());
+            }
             let replan = self.issue(id, d);
             if let Some(w) = self.watches.get_mut(id) {
-                w.set_path(step.path.clone());
                 w.hold = Hold::None;
                 w.waiting_for = None;
                 w.examined = true;
@@ -618,7 +621,7 @@ impl Tracker {
                 path.extend_from_slice(&sol.path);
                 let rejoin = watch.path.len() - 1;
                 if let Some(w) = self.watches.get_mut(id) {
-                    w.set_path(path.clone());
+                    w.splice_path(path.clone(), from_index, rejoin, sol.path.len());
                     w.hold = Hold::None;
                 }
                 self.issue(id, Draft::spliced(reason("map_changed", None), from_index, rejoin, sol.path, path))

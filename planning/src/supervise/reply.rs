@@ -6,7 +6,7 @@ use super::watch::{Hold, StopCause, Watch};
 use super::Tracker;
 use crate::geom::Pose;
 use crate::replan::{Conflict, Decision, Mover};
-use nomopp_proto::msg::{Point, Replan, ReplanAction, ReplanReason};
+use nomopp_proto::msg::{Direction, Point, Replan, ReplanAction, ReplanReason};
 
 /// A Replan before it is numbered: what to tell the robot.
 #[derive(Debug, Clone, PartialEq)]
@@ -111,8 +111,8 @@ pub fn settle(w: &mut Watch, decision: &Decision, movers: &[Mover], stamp: f64, 
             });
         }
         Decision::Proceed { .. } => w.hold = Hold::None,
-        Decision::Follow { path, .. } => {
-            w.set_path(path.clone());
+        Decision::Follow { path, from_index, rejoin_index, subpath, .. } => {
+            w.splice_path(path.clone(), *from_index, *rejoin_index, subpath.len());
             w.hold = Hold::None;
         }
     }
@@ -121,6 +121,16 @@ pub fn settle(w: &mut Watch, decision: &Decision, movers: &[Mover], stamp: f64, 
 impl Tracker {
     /// Numbers a draft for robot `id` (its watch's next revision) and makes it the Replan.
     pub(crate) fn issue(&mut self, id: &str, d: Draft) -> Replan {
+        // The draft's directions: the watch's as they stand when the path is kept, spliced
+        // like the path when it is replaced (the watch itself is spliced after issuing).
+        let directions = self.watches.get(id).and_then(|w| w.directions.as_deref()).and_then(|old| {
+            let dirs = if old.len() == d.path.len() && d.subpath.is_empty() {
+                old.to_vec()
+            } else {
+                crate::replan::decide::splice_directions(old, d.from_index, d.rejoin_index, d.subpath.len())
+            };
+            (dirs.len() == d.path.len() && dirs.contains(&Direction::Reverse)).then_some(dirs)
+        });
         let (plan_id, revision) = match self.watches.get_mut(id) {
             Some(w) => {
                 w.revision += 1;
@@ -145,7 +155,7 @@ impl Tracker {
             path: d.path,
             wait_s: d.wait_s,
             planning_time_s: None,
-            directions: None,
+            directions,
         }
     }
 }

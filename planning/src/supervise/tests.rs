@@ -86,6 +86,7 @@ fn track(world: &TestWorld, robot_id: &str, plan_id: &str, map_id: &str, path: &
             robot: RobotParams::default(),
             allow_unknown: false,
             stamp: None,
+            directions: None,
         });
 }
 

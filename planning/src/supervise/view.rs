@@ -3,7 +3,7 @@
 //! and the [`Trigger`] naming what changed.
 use crate::collision::Env;
 use crate::grid::OccupancyGrid;
-use nomopp_proto::msg::{Obstacle, PlannerKind, Pose, RobotParams, RobotState};
+use nomopp_proto::msg::{Direction, Obstacle, PlannerKind, Pose, RobotParams, RobotState};
 use std::sync::{Arc, OnceLock};
 
 /// One version of one map: the grid and its distance field, built once on arrival.
@@ -66,6 +66,9 @@ pub struct TrackedPlan {
     pub allow_unknown: bool,
     /// Stamp (world clock) of the robot's latest state when the plan was made, if any.
     pub stamp: Option<f64>,
+    /// The driving direction from each pose (the reverse extension), when some segment is
+    /// driven backward.
+    pub directions: Option<Arc<Vec<Direction>>>,
 }
 
 /// What woke the tracker.

@@ -7,7 +7,7 @@ use crate::predict::cumulative_arc;
 use crate::replan::BroadPhase;
 use crate::search::RobotModel;
 use crate::sensing::Sensor;
-use nomopp_proto::msg::RobotParams;
+use nomopp_proto::msg::{Direction, RobotParams};
 use std::sync::Arc;
 
 /// What a robot has been told to do beyond following its path.
@@ -49,6 +49,8 @@ pub struct Watch {
     pub map_version: u64,
     /// The current revision of the path.
     pub path: Arc<Vec<Pose>>,
+    /// Its driving direction from each pose, when some segment is driven backward.
+    pub directions: Option<Arc<Vec<Direction>>>,
     /// [`cumulative_arc`] of `path`, kept with it.
     pub arc: Arc<Vec<f64>>,
     /// Revision number of `path` (0: as planned).
@@ -99,6 +101,7 @@ impl Watch {
             map_id: plan.map_id.clone(),
             map_version: plan.map_version,
             path: plan.path.clone(),
+            directions: plan.directions.clone(),
             arc: Arc::new(cumulative_arc(&plan.path)),
             revision: 0,
             robot,
@@ -116,8 +119,22 @@ impl Watch {
         }
     }
 
+    /// Replaces the path (and its arc lengths with it) by a splice of the current one:
+    /// `path` is the current path with `[from, rejoin]` replaced by `sub_len` poses driven
+    /// forward, which keeps the directions of what was not replaced.
+    pub fn splice_path(&mut self, path: Vec<Pose>, from: usize, rejoin: usize, sub_len: usize) {
+        self.directions = self.directions.as_ref().map(|d| Arc::new(crate::replan::decide::splice_directions(d, from, rejoin, sub_len)));
+        if self.directions.as_ref().is_some_and(|d| d.len() != path.len() || d.iter().all(|x| *x == Direction::Forward)) {
+            self.directions = None;
+        }
+        self.set_path(path);
+    }
+
     /// Replaces the path (and its arc lengths with it).
     pub fn set_path(&mut self, path: Vec<Pose>) {
+        if self.directions.as_ref().is_some_and(|d| d.len() != path.len()) {
+            self.directions = None;
+        }
         self.arc = Arc::new(cumulative_arc(&path));
         self.path = Arc::new(path);
         self.sweep = None;
