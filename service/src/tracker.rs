@@ -62,7 +62,33 @@ pub fn spawn(
         let mut tracker = Tracker::new(params, Arc::new(clock));
         let mut summarised_s = f64::NEG_INFINITY;
         let mut scheduled_s = f64::NEG_INFINITY;
-        while let Some(first) = rx.blocking_recv() {
+        // A schedule held back by the rate limit: it goes out when the limit allows, even if
+        // no trigger follows (else the last change of a quiet fleet would never be seen).
+        let mut schedule_due = false;
+        loop {
+            let next = if schedule_due {
+                loop {
+                    match rx.try_recv() {
+                        Ok(t) => break Some(t),
+                        Err(tokio::sync::mpsc::error::TryRecvError::Disconnected) => break None,
+                        Err(tokio::sync::mpsc::error::TryRecvError::Empty) => {
+                            let wait_s = SUMMARY_EVERY_S - (clock.now_s() - scheduled_s);
+                            if wait_s <= 0.0 {
+                                scheduled_s = clock.now_s();
+                                schedule_due = false;
+                                for map_id in tracker.schedule().maps() {
+                                    publish_schedule(tracker.schedule_message(&map_id, &instance, MAX_PUBLISHED_KNOTS));
+                                }
+                                break rx.blocking_recv();
+                            }
+                            std::thread::sleep(std::time::Duration::from_secs_f64(wait_s.min(0.005)));
+                        }
+                    }
+                }
+            } else {
+                rx.blocking_recv()
+            };
+            let Some(first) = next else { break };
             // Coalesce a burst: identical triggers queued behind each other are handled once.
             let mut batch = vec![first];
             while let Ok(t) = rx.try_recv() {
@@ -106,9 +132,12 @@ pub fn spawn(
             // The schedule of each map, at most 10 times a second.
             if clock.now_s() - scheduled_s >= SUMMARY_EVERY_S {
                 scheduled_s = clock.now_s();
+                schedule_due = false;
                 for map_id in tracker.schedule().maps() {
                     publish_schedule(tracker.schedule_message(&map_id, &instance, MAX_PUBLISHED_KNOTS));
                 }
+            } else {
+                schedule_due = true;
             }
         }
     })?;
