@@ -40,7 +40,12 @@ pub struct SimObstacle {
     pub vel: (f64, f64),
     /// Positions while visible, sampled at 10 Hz (for pictures).
     pub track: Vec<(f64, f64)>,
+    /// Seconds spent giving way to standing robots: its beat runs that much later.
+    paused_s: f64,
 }
+
+/// Gap a mover keeps to a robot standing in its way, metres (surface to surface).
+pub const GIVE_WAY_GAP_M: f64 = 0.1;
 
 /// Polyline lengths and the point and direction at arc length `s`.
 fn poly_at(pts: &[(f64, f64)], closed: bool, s: f64) -> ((f64, f64), (f64, f64)) {
@@ -134,7 +139,7 @@ impl SimObstacle {
             robot_index(who).map(|i| (i, d))
         });
         let trigger = trigger.or_else(|| spec.trigger_distance_m.map(|d| (0, d)));
-        SimObstacle { id: spec.id.clone(), radius: spec.radius, appear_s, phase_s, trigger, kind, visible: false, pos, vel: (0.0, 0.0), track: Vec::new() }
+        SimObstacle { id: spec.id.clone(), radius: spec.radius, appear_s, phase_s, trigger, kind, visible: false, pos, vel: (0.0, 0.0), track: Vec::new(), paused_s: 0.0 }
     }
 
     /// The robot whose first path places this obstacle, if it is anchored and not yet placed.
@@ -204,7 +209,7 @@ impl SimObstacle {
         if !self.visible {
             return false;
         }
-        let since = t - self.appear_s + self.phase_s;
+        let since = t - self.appear_s + self.phase_s - self.paused_s;
         let r = self.radius;
         match &mut self.kind {
             Kind::Fixed { .. } => self.vel = (0.0, 0.0),
@@ -239,6 +244,29 @@ impl SimObstacle {
         appeared
     }
 
+    /// People and forklifts do not walk into a robot that stands still on its way (the
+    /// caller leaves out robots parked at their goals): a step from `before` that brings
+    /// this mover closer than [`GIVE_WAY_GAP_M`] to one of the `standing` robots
+    /// (x, y, radius) is taken back, and it stands this step (its beat resumes where it
+    /// stopped). Moving robots get no such courtesy: keeping clear of movers is the
+    /// planner's job. Without it a robot held by a planner outage (it may not drive
+    /// unsupervised) is walked into by the crowd, which no planner could prevent.
+    pub fn give_way(&mut self, before: (f64, f64), dt: f64, standing: &[(f64, f64, f64)]) {
+        if !self.visible || !before.0.is_finite() || !before.1.is_finite() {
+            return;
+        }
+        let blocked = standing.iter().any(|&(x, y, r)| {
+            let reach = self.radius + r + GIVE_WAY_GAP_M;
+            let now = dist(self.pos, (x, y));
+            now < reach && now < dist(before, (x, y))
+        });
+        if blocked {
+            self.pos = before;
+            self.vel = (0.0, 0.0);
+            self.paused_s += dt;
+        }
+    }
+
     /// The wire message for its state at `stamp`.
     pub fn message(&self, stamp: f64) -> Obstacle {
         Obstacle { x: self.pos.0, y: self.pos.1, radius: self.radius, vx: self.vel.0, vy: self.vel.1, stamp }
@@ -253,6 +281,29 @@ impl SimObstacle {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_mover_stands_for_a_standing_robot_and_resumes_its_beat() {
+        let g = OccupancyGrid::free(200, 100, 0.1, (0.0, 0.0)).unwrap();
+        let line = Motion::Line { from: Point { x: 1.0, y: 5.0 }, to: Point { x: 19.0, y: 5.0 }, speed: 1.0 };
+        let mut o = SimObstacle::new(&spec(line), &mut ChaCha8Rng::seed_from_u64(1), 0.0, 1, |_| None);
+        let robot = [(6.0, 5.0, 0.3)];
+        let mut t = 1.0;
+        let mut closest = f64::INFINITY;
+        while t < 12.0 {
+            let before = o.pos;
+            o.update(t, 0.05, &[], &g);
+            o.give_way(before, 0.05, &robot);
+            closest = closest.min(dist(o.pos, (6.0, 5.0)));
+            t += 0.05;
+        }
+        assert!(closest >= 0.2 + 0.3 + GIVE_WAY_GAP_M - 1e-9, "walked into the standing robot: {closest}");
+        // The robot leaves; the mover goes on from where it stood.
+        let before = o.pos;
+        o.update(t, 0.05, &[], &g);
+        o.give_way(before, 0.05, &[]);
+        assert!(o.pos.0 > before.0 && o.vel.0 > 0.0);
+    }
     use nomopp_proto::msg::Point;
 
     fn spec(motion: Motion) -> ObstacleSpec {

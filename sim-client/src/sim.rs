@@ -230,7 +230,8 @@ impl SimRobot {
 
     /// The plan request from where the robot is. A re-plan (after a stop, or the planner's
     /// return) may drive backward: a car that braked to a stop facing a rack can only leave
-    /// backing out, and the simulated car can.
+    /// backing out, and the simulated car can ([`Sim::spawn_request`] asks forward-only
+    /// first and backward only when that finds no way).
     fn request(&self, map_id: &str, opts: &SimOptions) -> PlanRequestExt {
         let replan = self.follower.is_some() || !self.trace.global_path.is_empty();
         let reverse = replan.then_some(ReverseMotion { enabled: true, penalty: None, switch_penalty_m: None });
@@ -342,7 +343,13 @@ impl Sim {
         let req = r.request(&self.scenario.map_id, &self.opts);
         let (gen, tx, patience) = (r.generation, tx.clone(), self.opts.planner_patience);
         tokio::spawn(async move {
-            let res = net::request_plan(&session, &prefix, &id, &req, patience).await;
+            // Forward first: backing up is slower and a car tracks a path less closely
+            // backward; the reverse extension is the way out when forward finds none.
+            let forward = PlanRequestExt { reverse: None, ..req.clone() };
+            let mut res = net::request_plan(&session, &prefix, &id, &forward, patience).await;
+            if req.reverse.is_some() && matches!(&res, Err(f) if f.code == "no_path" || f.code == "timeout") {
+                res = net::request_plan(&session, &prefix, &id, &req, patience).await;
+            }
             let _ = tx.send((i, gen, res));
         });
     }
@@ -566,10 +573,15 @@ impl Sim {
 
             // Obstacles.
             let positions: Vec<(f64, f64)> = robots.iter().map(|r| (r.car.pose.x, r.car.pose.y)).collect();
+            let standing: Vec<(f64, f64, f64)> =
+                robots.iter().filter(|r| !r.outcome.reached_goal && r.car.speed.abs() < 0.05).map(|r| (r.car.pose.x, r.car.pose.y, r.params.radius_m)).collect();
             let mut appeared = Vec::new();
             for (k, o) in obstacles.iter_mut().enumerate() {
+                let before = o.pos;
                 if o.update(t, dt, &positions, &grid) {
                     appeared.push(k);
+                } else {
+                    o.give_way(before, dt, &standing);
                 }
             }
 
