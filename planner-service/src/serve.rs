@@ -67,10 +67,11 @@ pub struct ServeArgs {
     /// Local replanning: closer than this (surface to surface, metres) a robot waits instead of swerving.
     #[arg(long, env = "NOMOPP_SAFETY_DISTANCE_M", default_value_t = nomopp_planning::replan::ReplanParams::default().safety_distance_m)]
     pub safety_distance_m: f64,
-    /// How robots of a fleet are kept apart: `schedule` (every plan timed against the robots
-    /// it gives way to, first come first served: waits at safe points, side steps) or
-    /// `reactive` (each robot reacts to the others within the horizon; the greater id yields).
-    #[arg(long, env = "NOMOPP_COORDINATION", default_value = "schedule")]
+    /// How robots of a fleet are kept apart: `reactive` (each robot reacts to the others
+    /// within the horizon; the greater id yields) or `schedule` (every plan timed against the
+    /// robots it gives way to, first come first served: waits at safe points, side steps;
+    /// measured worse in the simulator, see docs/algorithms.md).
+    #[arg(long, env = "NOMOPP_COORDINATION", default_value = "reactive")]
     pub coordination: nomopp_planning::replan::Coordination,
     /// Local replanning: predict every obstacle on its straight line (the contract's formula)
     /// instead of recognising ones that patrol back and forth.

@@ -75,7 +75,6 @@ pub fn spawn(
                             let wait_s = SUMMARY_EVERY_S - (clock.now_s() - scheduled_s);
                             if wait_s <= 0.0 {
                                 scheduled_s = clock.now_s();
-                                schedule_due = false;
                                 for map_id in tracker.schedule().maps() {
                                     publish_schedule(tracker.schedule_message(&map_id, &instance, MAX_PUBLISHED_KNOTS));
                                 }

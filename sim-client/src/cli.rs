@@ -73,7 +73,7 @@ pub struct RunArgs {
     pub linear_prediction: bool,
     /// With --embedded-planner: how the service keeps robots apart (`schedule` or
     /// `reactive`, the service's --coordination).
-    #[arg(long, requires = "embedded_planner", default_value = "schedule")]
+    #[arg(long, requires = "embedded_planner", default_value = "reactive")]
     pub coordination: nomopp_planning::replan::Coordination,
     /// Seconds to wait for a planner (liveliness token) and for each plan.
     #[arg(long, default_value_t = 60.0)]

@@ -280,7 +280,9 @@ fn at_time(knots: &[nomopp_proto::schedule::Knot], t: f64) -> (f64, f64) {
 
 #[tokio::test(flavor = "multi_thread")]
 async fn two_robots_crossing_on_the_schedule_get_itineraries_that_never_meet() {
-    let h = Harness::start(settings("replan_schedule")).await;
+    let mut st = settings("replan_schedule");
+    st.replan.coordination = nomopp_planning::replan::Coordination::Schedule;
+    let h = Harness::start(st).await;
     let mut map = open_map(300, 200, 0.1);
     block(&mut map, 0..1, 0..1);
     h.put_map("floor", &map).await;

@@ -40,7 +40,8 @@ pub struct ReplanParams {
     /// Whether the service predicts an obstacle seen patrolling back and forth on its beat
     /// ([`crate::patrol`]) rather than on its straight line. Default true.
     pub predict_patrols: bool,
-    /// How robots of a fleet are kept apart. Default [`Coordination::Schedule`].
+    /// How robots of a fleet are kept apart. Default [`Coordination::Reactive`]: the
+    /// schedule is measured worse in the simulator (docs/algorithms.md, "Fleets").
     pub coordination: Coordination,
 }
 
@@ -50,10 +51,10 @@ pub enum Coordination {
     /// Every robot's plan is timed against the schedule of the robots it gives way to
     /// (first come, first served): waits at safe points, decided when plans are made and
     /// kept current from every state ([`crate::schedule`]).
-    #[default]
     Schedule,
     /// Each robot reacts to the others' predicted motion within the horizon: the one with
     /// the greater id yields, by detour or wait.
+    #[default]
     Reactive,
 }
 
@@ -88,7 +89,7 @@ impl Default for ReplanParams {
             assumed_speed_mps: 1.0,
             brake_decel_mps2: 1.5,
             predict_patrols: true,
-            coordination: Coordination::Schedule,
+            coordination: Coordination::Reactive,
         }
     }
 }

@@ -197,7 +197,7 @@ fn assert_clean(o: &Outcome) {
 }
 
 fn scheduled() -> ReplanParams {
-    ReplanParams::default()
+    ReplanParams { coordination: crate::replan::Coordination::Schedule, ..ReplanParams::default() }
 }
 
 #[test]
