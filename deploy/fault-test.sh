@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
 # The docker compose deployment, exercised with real containers (docs/deploy.md):
 #   A. cold `compose up` (router, planner, sim): the fleet run succeeds; time to the first plan
-#   B. the planner's process killed mid-run: every robot stands still within 1 s of the kill,
+#   B. the planner's process killed mid-run (B, C and R fault the whole 10-robot fleet):
+#      every robot stands still within 1 s of the kill,
 #      the planner comes back by its restart policy and gets the map from the simulator's
 #      publisher by itself, the robots finish with 0 collisions; recovery time
 #   C. the planner cut off the network and reconnected (docker network disconnect/connect):
 #      the same, without a restart
+#   R. the router killed and started again mid-run: every robot stands still within 1 s, every
+#      session reconnects by itself, the robots finish with 0 collisions
 #   D. profile `shards`: two planners serving different maps, each answering only its own
 #   E. the secured variant: TLS + user/password + ACL; clients without valid credentials are
 #      refused, unauthorised puts are dropped, and a run succeeds
@@ -28,12 +31,13 @@ project="$COMPOSE_PROJECT_NAME"
 work="${NOMOPP_FAULT_OUT:-/tmp/nomopp-fault-test}"
 rm -rf "$work"
 mkdir -p "$work"
-tests="${NOMOPP_TESTS:-A B C D E}"
-# B and C run this scenario (docs/deploy.md, "Fault tests": why not the 10-robot fleet),
-# the first fault this many seconds after the first plan.
-fault_scenario="${NOMOPP_FAULT_SCENARIO:-/usr/share/nomopp/scenarios/lanes.json}"
+tests="${NOMOPP_TESTS:-A B C R D E}"
+# B and C run the whole 10-robot fleet through the faults (a built-in name or a scenario
+# file in the image, e.g. /usr/share/nomopp/scenarios/lanes.json), the first fault this many
+# seconds after the first plan: robots are mid-aisle, some braking beside racks.
+fault_scenario="${NOMOPP_FAULT_SCENARIO:-fleet}"
 fault_map="${NOMOPP_FAULT_MAP:-$(basename "$fault_scenario" .json)}"
-fault_after="${NOMOPP_FAULT_AFTER_S:-15}"
+fault_after="${NOMOPP_FAULT_AFTER_S:-8}"
 want() { [[ " $tests " == *" $1 "* ]]; }
 figures="$work/figures.txt"
 passed=0
@@ -299,6 +303,37 @@ report_checks "C" "$work/partition.json" "$code" "stop:$td"
 [[ -f "$work/partition.json.1.figure" ]] && figure "planner cut off for 3 s: $(cat "$work/partition.json.1.figure")"
 [[ $code -eq 0 ]] || logs_on_failure
 down_and_check "C"
+unset NOMOPP_SCENARIO
+fi
+
+# ---- R. router restarted mid-run ----------------------------------------------------------------
+if want R; then
+echo "== R. the router killed mid-run and started again (every session goes through it)"
+export NOMOPP_REPORT=router NOMOPP_SCENARIO="$fault_scenario"
+dc "${compose_files[@]}" up -d >/dev/null
+sim=$(cid sim)
+router=$(cid router)
+planner=$(cid planner)
+started=$(docker inspect -f '{{.State.StartedAt}}' "$planner")
+"$py" probe.py plan -e "$endpoint" --map "$fault_map" --timeout 120 >/dev/null
+sleep "$fault_after"
+tr=$(now)
+docker restart -t 0 "$router" >/dev/null
+"$py" probe.py plan -e "$endpoint" --map "$fault_map" --timeout 60 >"$work/r-probe.json" || true
+code=$(wait_exit "$sim" 400)
+get_report "$sim" router.json "$work/router.json"
+back=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1])).get("answered_unix_s", ""))' "$work/r-probe.json" 2>/dev/null || true)
+check "R: the planner process lived through it (no restart)" test "$(docker inspect -f '{{.State.StartedAt}} {{.RestartCount}}' "$planner")" = "$started 0"
+if [[ -n "$back" ]]; then
+    ok "R: plans are answered through the restarted router"
+    figure "router restarted -> a plan answered through it: $(awk -v a="$tr" -v b="$back" 'BEGIN{printf "%.2f", b-a}') s"
+else
+    fail "R: plans are answered through the restarted router"
+fi
+report_checks "R" "$work/router.json" "$code" "stop:$tr"
+[[ -f "$work/router.json.1.figure" ]] && figure "router restarted: $(cat "$work/router.json.1.figure")"
+[[ $code -eq 0 ]] || logs_on_failure
+down_and_check "R"
 unset NOMOPP_SCENARIO
 fi
 

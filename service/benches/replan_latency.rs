@@ -12,7 +12,9 @@
 //! (the target: p99 at most 5 ms) runs 30 s of wall time, the others 10 s; a first 3 s at 10 Hz (all
 //! robots starting at once) is not reported.
 //!
-//! `cargo bench -p planner-service --bench replan_latency`
+//! `cargo bench -p nomopp-service --bench replan_latency`; the fleet and the coordination can
+//! be changed with `NOMOPP_BENCH_ROBOTS` (default 20), `NOMOPP_BENCH_OBSTACLES` (default 50)
+//! and `NOMOPP_BENCH_COORDINATION` (`schedule`, the default, or `reactive`).
 use nomopp_proto::keys;
 use nomopp_proto::msg::{Obstacle, PlanRequest, PlanResponse, PlannerKind, Pose, Replan, ReplanAction, RobotParams, RobotState};
 use nomopp_planning::grid::generate;
@@ -85,7 +87,13 @@ impl BenchRobot {
 #[tokio::main(flavor = "multi_thread")]
 async fn main() {
     let port = std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).map(|a| a.port()).unwrap();
-    let settings = Settings { prefix: "nomopp_bench_replan".into(), instance: "bench".into(), ..Settings::default() };
+    let count = |name: &str, default: usize| std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default);
+    let (n_robots, n_obstacles) = (count("NOMOPP_BENCH_ROBOTS", 20), count("NOMOPP_BENCH_OBSTACLES", 50));
+    let mut settings = Settings { prefix: "nomopp_bench_replan".into(), instance: "bench".into(), ..Settings::default() };
+    if let Ok(c) = std::env::var("NOMOPP_BENCH_COORDINATION") {
+        settings.replan.coordination = c.parse().expect("NOMOPP_BENCH_COORDINATION: schedule or reactive");
+    }
+    println!("coordination {:?}, {n_robots} robots, {n_obstacles} obstacles", settings.replan.coordination);
     let prefix = settings.prefix.clone();
     let world = Arc::new(World::new(settings.limits));
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
@@ -98,7 +106,7 @@ async fn main() {
     while world.map_version("wh").is_none() {
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    // 20 robots on free start/goal pairs at least 20 m apart.
+    // Robots on free start/goal pairs at least 20 m apart.
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let env = nomopp_planning::collision::Env::new(Arc::new(w.grid.clone()), false);
     let (ox, oy) = w.grid.origin();
@@ -111,7 +119,7 @@ async fn main() {
     };
     let mut robots: Vec<(String, PlanResponse)> = Vec::new();
     let mut tries = 0;
-    while robots.len() < 20 && tries < 200 {
+    while robots.len() < n_robots && tries < 10 * n_robots.max(20) {
         tries += 1;
         let (s, g) = (free_pose(&mut rng), free_pose(&mut rng));
         if (s.x - g.x).hypot(s.y - g.y) < 20.0 {
@@ -134,7 +142,7 @@ async fn main() {
         }
     }
     println!("robots tracked: {} (of {tries} tries)", robots.len());
-    let obstacles: Vec<(f64, f64, f64, f64)> = (0..50)
+    let obstacles: Vec<(f64, f64, f64, f64)> = (0..n_obstacles)
         .map(|_| {
             let p = free_pose(&mut rng);
             let a = rng.random::<f64>() * std::f64::consts::TAU;
