@@ -201,6 +201,7 @@ fn plan_one(world: &mut World, q: &Query, n: usize, map_id: &str) -> Result<Plan
             expansions: sol.expansions,
         },
         directions: sol.directions,
+        partial: sol.partial,
     })
 }
 

@@ -288,9 +288,91 @@ impl ReverseMotion {
     }
 }
 
+/// nomopp extension of [`PlanRequest`]: how close to the goal pose a path may end. Each
+/// field defaults to 0 (the exact goal).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct GoalTolerance {
+    /// Largest distance of the path's end from the goal position, metres (>= 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub xy_m: Option<f64>,
+    /// Largest heading error at the path's end, radians (0 to pi), judged against the
+    /// headings that [`GoalHeading`] accepts.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yaw_rad: Option<f64>,
+}
+
+impl GoalTolerance {
+    /// Largest allowed xy tolerance, metres.
+    pub const MAX_XY_M: f64 = 100.0;
+    /// The xy tolerance with its default applied.
+    pub fn xy_m(&self) -> f64 {
+        self.xy_m.unwrap_or(0.0)
+    }
+    /// The yaw tolerance with its default applied.
+    pub fn yaw_rad(&self) -> f64 {
+        self.yaw_rad.unwrap_or(0.0)
+    }
+}
+
+/// nomopp extension of [`PlanRequest`]: which headings count as arriving at the goal.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GoalHeading {
+    /// The goal's own heading (default).
+    #[default]
+    Exact,
+    /// The goal's heading or its opposite (Nav2 Smac's `BIDIRECTIONAL`).
+    Either,
+    /// Any heading (Nav2 Smac's `ALL_DIRECTION`, with the heading free).
+    Any,
+}
+
+/// nomopp extension of [`PlanRequest`]: prefer paths that keep away from obstacles
+/// (`hybrid_astar`). A metre driven with the disc's edge `d` metres from the nearest blocked
+/// cell costs `weight * ((band_m - d) / band_m)^2` extra while `d < band_m`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ClearancePreference {
+    /// Extra cost per metre at the robot's radius, metres per metre (0 to 100). Default
+    /// [`ClearancePreference::DEFAULT_WEIGHT`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weight: Option<f64>,
+    /// Band beyond the robot's radius, metres (above 0, at most 10). Default
+    /// [`ClearancePreference::DEFAULT_BAND_M`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub band_m: Option<f64>,
+}
+
+impl ClearancePreference {
+    /// Default weight: 1.
+    pub const DEFAULT_WEIGHT: f64 = 1.0;
+    /// Default band: 0.5 m.
+    pub const DEFAULT_BAND_M: f64 = 0.5;
+    /// Largest weight accepted.
+    pub const MAX_WEIGHT: f64 = 100.0;
+    /// Largest band accepted, metres.
+    pub const MAX_BAND_M: f64 = 10.0;
+    /// The weight with its default applied.
+    pub fn weight(&self) -> f64 {
+        self.weight.unwrap_or(Self::DEFAULT_WEIGHT)
+    }
+    /// The band with its default applied.
+    pub fn band_m(&self) -> f64 {
+        self.band_m.unwrap_or(Self::DEFAULT_BAND_M)
+    }
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
+}
+
 /// A [`PlanRequest`] with the nomopp extensions that its v1 shape has no room for. On the
-/// wire it is the same JSON object with one more optional field, so a v1 client's request
-/// decodes as this with `reverse` absent, and a v1 service reading this ignores it.
+/// wire it is the same JSON object with more optional fields, so a v1 client's request
+/// decodes as this with every extension absent (today's behaviour), and a v1 service
+/// reading this ignores them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlanRequestExt {
     /// The v1 request.
@@ -299,6 +381,37 @@ pub struct PlanRequestExt {
     /// Reverse driving (absent: forward only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reverse: Option<ReverseMotion>,
+    /// Smooth the `hybrid_astar` path after the search. Default true.
+    #[serde(default = "default_true", skip_serializing_if = "is_true")]
+    pub smooth: bool,
+    /// How close to the goal the path may end (absent: exactly at the goal pose).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goal_tolerance: Option<GoalTolerance>,
+    /// Which goal headings count (absent: `exact`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goal_heading: Option<GoalHeading>,
+    /// When the time limit runs out, answer with the best path found so far (flagged
+    /// `partial` in the response) instead of a `timeout` error. Default false.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub best_effort: bool,
+    /// Clearance preference for `hybrid_astar` (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clearance: Option<ClearancePreference>,
+}
+
+impl PlanRequestExt {
+    /// A request with every extension absent.
+    pub fn v1(base: PlanRequest) -> Self {
+        PlanRequestExt {
+            base,
+            reverse: None,
+            smooth: true,
+            goal_tolerance: None,
+            goal_heading: None,
+            best_effort: false,
+            clearance: None,
+        }
+    }
 }
 
 /// A [`PlanResponse`] with the nomopp extensions. On the wire it is the same JSON object
@@ -313,6 +426,10 @@ pub struct PlanResponseExt {
     /// v1. Present only when some segment is driven backward.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub directions: Option<Vec<Direction>>,
+    /// True when the time limit ran out and the request asked for `best_effort`: the path
+    /// is the best found so far and ends short of the goal. Absent (false) otherwise.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub partial: bool,
 }
 
 /// Action of a [`Replan`].
@@ -417,6 +534,7 @@ mod tests {
                 expansions: 1,
             },
             directions: Some(vec![Direction::Reverse, Direction::Reverse]),
+            partial: false,
         };
         let text = serde_json::to_string(&resp).unwrap();
         assert!(text.contains(r#""directions":["reverse","reverse"]"#), "{text}");
@@ -424,6 +542,31 @@ mod tests {
         assert_eq!(serde_json::from_str::<PlanResponseExt>(&text).unwrap(), resp);
         let forward = PlanResponseExt { directions: None, ..resp };
         assert!(!serde_json::to_string(&forward).unwrap().contains("directions"));
+        assert!(!serde_json::to_string(&forward).unwrap().contains("partial"));
+        let partial = PlanResponseExt { partial: true, ..forward };
+        assert!(serde_json::to_string(&partial).unwrap().contains(r#""partial":true"#));
+    }
+
+    #[test]
+    fn quality_and_goal_options_default_to_todays_behaviour() {
+        let v1 = r#"{"map_id":"m","start":{"x":1,"y":2,"theta":0},"goal":{"x":3,"y":4,"theta":1}}"#;
+        let ext: PlanRequestExt = serde_json::from_str(v1).unwrap();
+        assert_eq!(ext, PlanRequestExt::v1(ext.base.clone()));
+        assert!(ext.smooth && !ext.best_effort);
+        assert_eq!(serde_json::to_string(&ext).unwrap(), serde_json::to_string(&ext.base).unwrap());
+        let with = r#"{"map_id":"m","start":{"x":1,"y":2,"theta":0},"goal":{"x":3,"y":4,"theta":1},
+            "smooth":false,"goal_tolerance":{"xy_m":0.5},"goal_heading":"either","best_effort":true,
+            "clearance":{"weight":2}}"#;
+        let ext: PlanRequestExt = serde_json::from_str(with).unwrap();
+        assert!(!ext.smooth && ext.best_effort);
+        let tol = ext.goal_tolerance.unwrap();
+        assert_eq!((tol.xy_m(), tol.yaw_rad()), (0.5, 0.0));
+        assert_eq!(ext.goal_heading, Some(GoalHeading::Either));
+        let c = ext.clearance.unwrap();
+        assert_eq!((c.weight(), c.band_m()), (2.0, ClearancePreference::DEFAULT_BAND_M));
+        let back: PlanRequestExt = serde_json::from_str(&serde_json::to_string(&ext).unwrap()).unwrap();
+        assert_eq!(back, ext);
+        assert!(serde_json::from_str::<PlanRequestExt>(&with.replace("either", "sideways")).is_err());
     }
 
     #[test]

@@ -5,7 +5,9 @@
 //! numbers, angles in (-pi, pi], sizes under [`Limits`]) or an `invalid_request` [`Error`]
 //! whose message names the field.
 use crate::error::Error;
-use crate::msg::{Map, Obstacle, PlanRequest, PlanRequestExt, PlanResponseExt, PlannerKind, Pose, RobotState};
+use crate::msg::{
+    ClearancePreference, GoalTolerance, Map, Obstacle, PlanRequest, PlanRequestExt, PlanResponseExt, PlannerKind, Pose, RobotState,
+};
 use serde::de::DeserializeOwned;
 use std::f64::consts::PI;
 
@@ -212,7 +214,9 @@ pub fn decode_plan_request(bytes: &[u8], limits: &Limits) -> Result<PlanRequest,
 
 /// Checks an extended plan request: the v1 part as [`check_plan_request`], then the
 /// reverse options (penalty finite and at least 1, switch penalty finite and not negative;
-/// reverse only with `hybrid_astar`).
+/// reverse only with `hybrid_astar`), the goal tolerance (`xy_m` in 0..=100, `yaw_rad` in
+/// 0..=pi) and the clearance preference (`weight` in 0..=100, `band_m` in (0, 10], only with
+/// `hybrid_astar`).
 pub fn check_plan_request_ext(mut r: PlanRequestExt) -> Result<PlanRequestExt, Error> {
     r.base = check_plan_request(r.base)?;
     if let Some(rev) = &r.reverse {
@@ -230,6 +234,37 @@ pub fn check_plan_request_ext(mut r: PlanRequestExt) -> Result<PlanRequestExt, E
                 "reverse driving is only planned by hybrid_astar, not {}",
                 r.base.planner
             )));
+        }
+    }
+    if let Some(t) = &r.goal_tolerance {
+        if let Some(v) = t.xy_m {
+            non_negative("goal_tolerance.xy_m", v)?;
+            if v > GoalTolerance::MAX_XY_M {
+                return Err(Error::invalid(format!("goal_tolerance.xy_m must be at most {}, got {v}", GoalTolerance::MAX_XY_M)));
+            }
+        }
+        if let Some(v) = t.yaw_rad {
+            non_negative("goal_tolerance.yaw_rad", v)?;
+            if v > std::f64::consts::PI {
+                return Err(Error::invalid(format!("goal_tolerance.yaw_rad must be at most pi, got {v}")));
+            }
+        }
+    }
+    if let Some(c) = &r.clearance {
+        if let Some(w) = c.weight {
+            non_negative("clearance.weight", w)?;
+            if w > ClearancePreference::MAX_WEIGHT {
+                return Err(Error::invalid(format!("clearance.weight must be at most {}, got {w}", ClearancePreference::MAX_WEIGHT)));
+            }
+        }
+        if let Some(b) = c.band_m {
+            positive("clearance.band_m", b)?;
+            if b > ClearancePreference::MAX_BAND_M {
+                return Err(Error::invalid(format!("clearance.band_m must be at most {}, got {b}", ClearancePreference::MAX_BAND_M)));
+            }
+        }
+        if r.base.planner != PlannerKind::HybridAstar {
+            return Err(Error::invalid(format!("clearance is only planned by hybrid_astar, not {}", r.base.planner)));
         }
     }
     Ok(r)
@@ -278,6 +313,38 @@ mod tests {
     }
 
     #[test]
+    fn goal_and_quality_options_are_checked() {
+        use crate::msg::GoalHeading;
+        let l = Limits::default();
+        let base = r#""map_id":"m","start":{"x":1,"y":2,"theta":0},"goal":{"x":0,"y":0,"theta":0}"#;
+        let dec = |extra: &str| decode_plan_request_ext(format!("{{{base},{extra}}}").as_bytes(), &l);
+        let ok = dec(r#""goal_tolerance":{"xy_m":0.25,"yaw_rad":0.1},"goal_heading":"any","best_effort":true,"smooth":false,"clearance":{}"#).unwrap();
+        assert_eq!(ok.goal_heading, Some(GoalHeading::Any));
+        assert!(ok.best_effort && !ok.smooth);
+        assert_eq!(ok.clearance.unwrap().band_m(), ClearancePreference::DEFAULT_BAND_M);
+        for (extra, field) in [
+            (r#""goal_tolerance":{"xy_m":-0.1}"#, "goal_tolerance.xy_m"),
+            (r#""goal_tolerance":{"xy_m":1000}"#, "goal_tolerance.xy_m"),
+            (r#""goal_tolerance":{"yaw_rad":4}"#, "goal_tolerance.yaw_rad"),
+            (r#""goal_tolerance":{"yaw_rad":-1}"#, "goal_tolerance.yaw_rad"),
+            (r#""clearance":{"weight":-1}"#, "clearance.weight"),
+            (r#""clearance":{"weight":1000}"#, "clearance.weight"),
+            (r#""clearance":{"band_m":0}"#, "clearance.band_m"),
+            (r#""clearance":{"band_m":11}"#, "clearance.band_m"),
+            (r#""planner":"rrt","clearance":{}"#, "hybrid_astar"),
+            (r#""goal_heading":"backwards""#, "PlanRequest"),
+            (r#""best_effort":"yes""#, "PlanRequest"),
+            (r#""smooth":1"#, "PlanRequest"),
+        ] {
+            let e = dec(extra).unwrap_err();
+            assert_eq!(e.code, ErrorCode::InvalidRequest, "{extra}");
+            assert!(e.message.contains(field), "{extra}: {}", e.message);
+        }
+        // NaN cannot be written in JSON; 1e999 decodes as infinity and is refused.
+        assert!(dec(r#""goal_tolerance":{"xy_m":1e999}"#).is_err());
+    }
+
+    #[test]
     fn response_directions_match_the_path() {
         use crate::msg::{Direction, PlanResponse};
         let mut r = PlanResponseExt {
@@ -292,6 +359,7 @@ mod tests {
                 expansions: 0,
             },
             directions: Some(vec![Direction::Forward; 3]),
+            partial: false,
         };
         assert!(check_plan_response_ext(&r).is_ok());
         r.directions = Some(vec![Direction::Reverse; 2]);

@@ -14,7 +14,7 @@ use super::settings::Settings;
 use super::stats::ServiceStats;
 use super::workers::{Admitted, JobError, Pool};
 use super::world::{MapVersion, TrackedPlan, World};
-use nomopp_planning::search::{planner_with, Budget, Problem, RobotModel};
+use nomopp_planning::search::{planner_for_request, Budget, PlanOptions, Problem, RobotModel};
 use nomopp_proto::msg::{PlanRequestExt, PlanResponse, PlanResponseExt};
 use nomopp_proto::{keys, validate, Error, ErrorCode};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -177,7 +177,9 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
             (ext, map)
         }
     };
-    let (req, reverse) = (ext.base, ext.reverse);
+    let planner = planner_for_request(&ext).map_err(|e| e.to_wire())?;
+    let options = PlanOptions::from_request(&ext);
+    let req = ext.base;
     let map = match map {
         Some(m) => m,
         None => {
@@ -189,7 +191,6 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
             })?
         }
     };
-    let planner = planner_with(req.planner, reverse.as_ref()).map_err(|e| e.to_wire())?;
     let limit_s = ctx.settings.time_limit_for(req.time_limit_s);
     let problem = Problem {
         start: req.start,
@@ -207,7 +208,7 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
             let env = job_map.env_for(allow_unknown);
             let budget = Budget::with_time_limit(limit_s).with_cancel(cancel);
             let t0 = Instant::now();
-            let r = planner.plan(&problem, env, &budget);
+            let r = planner.plan_with(&problem, env, &budget, &options);
             (r, t0.elapsed().as_secs_f64())
         })
         .await
@@ -227,7 +228,8 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
         return Err(Error::new(ErrorCode::Internal, "planner returned an empty path"));
     }
     let plan_id = ctx.next_plan_id();
-    if req.track {
+    // A partial path ends short of the goal: nothing for local replanning to follow.
+    if req.track && !sol.partial {
         let tracked = TrackedPlan {
             plan_id: plan_id.clone(),
             robot_id: robot_id.clone(),
@@ -255,6 +257,7 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
             expansions: sol.expansions,
         },
         directions: sol.directions,
+        partial: sol.partial,
     }))
 }
 

@@ -101,17 +101,78 @@ pub struct Solution {
     /// With reverse driving: one per pose of `path`, the direction driven from it to the
     /// next (the last pose repeats the last segment's). `None`: all forward.
     pub directions: Option<Vec<Direction>>,
+    /// The budget ran out under [`PlanOptions::best_effort`]: the path is the best found so
+    /// far and ends short of the goal.
+    pub partial: bool,
+}
+
+pub use nomopp_proto::msg::GoalHeading;
+
+/// Goal and time options of a query; the default is the exact goal pose and a `Timeout`
+/// error when the budget runs out.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PlanOptions {
+    /// The path may end this far from the goal position, metres (0: exactly there).
+    pub goal_xy_tolerance_m: f64,
+    /// Heading error allowed at the end, radians, against the headings `goal_heading` accepts.
+    pub goal_yaw_tolerance_rad: f64,
+    /// Which goal headings count.
+    pub goal_heading: GoalHeading,
+    /// When the budget runs out, return the best path found so far with
+    /// [`Solution::partial`] set instead of `Timeout`.
+    pub best_effort: bool,
+}
+
+impl PlanOptions {
+    /// Options from the request's extensions.
+    pub fn from_request(ext: &nomopp_proto::msg::PlanRequestExt) -> Self {
+        let tol = ext.goal_tolerance.unwrap_or_default();
+        PlanOptions {
+            goal_xy_tolerance_m: tol.xy_m(),
+            goal_yaw_tolerance_rad: tol.yaw_rad(),
+            goal_heading: ext.goal_heading.unwrap_or_default(),
+            best_effort: ext.best_effort,
+        }
+    }
+
+    /// Whether `q` counts as arriving at `goal` (position within the tolerance, heading
+    /// within the tolerance of an accepted heading).
+    pub fn arrived(&self, q: &Pose, goal: &Pose) -> bool {
+        crate::geom::distance(q, goal) <= self.goal_xy_tolerance_m + 1e-9 && self.heading_error(q.theta, goal.theta) <= self.goal_yaw_tolerance_rad + 1e-9
+    }
+
+    /// Heading error of `theta` against the goal heading `goal_theta` under `goal_heading`.
+    pub fn heading_error(&self, theta: f64, goal_theta: f64) -> f64 {
+        let e = crate::geom::angle_diff(goal_theta, theta).abs();
+        match self.goal_heading {
+            GoalHeading::Exact => e,
+            GoalHeading::Either => e.min(std::f64::consts::PI - e),
+            GoalHeading::Any => 0.0,
+        }
+    }
+
+    /// Whether any goal other than the exact pose is accepted.
+    pub fn relaxed(&self) -> bool {
+        self.goal_xy_tolerance_m > 0.0 || self.goal_yaw_tolerance_rad > 0.0 || self.goal_heading != GoalHeading::Exact
+    }
 }
 
 /// A planner: given a problem, an environment and a budget, a path or a typed failure.
 pub trait Planner: Send + Sync {
     /// The wire name (`"astar"`, `"hybrid_astar"`, ...).
     fn name(&self) -> &'static str;
-    /// Plans.
+    /// Plans to the exact goal pose.
     ///
     /// # Errors
     /// A [`PlanError`] naming why no path was returned.
-    fn plan(&self, problem: &Problem, env: &Env, budget: &Budget) -> Result<Solution, PlanError>;
+    fn plan(&self, problem: &Problem, env: &Env, budget: &Budget) -> Result<Solution, PlanError> {
+        self.plan_with(problem, env, budget, &PlanOptions::default())
+    }
+    /// Plans under goal and time `options`.
+    ///
+    /// # Errors
+    /// A [`PlanError`] naming why no path was returned.
+    fn plan_with(&self, problem: &Problem, env: &Env, budget: &Budget, options: &PlanOptions) -> Result<Solution, PlanError>;
 }
 
 /// The checks every planner makes first: start and goal inside the map, then clear of
@@ -155,6 +216,29 @@ pub fn planner_with(kind: PlannerKind, reverse: Option<&ReverseMotion>) -> Resul
         }
         Some(_) => Err(PlanError::Invalid(format!("reverse driving is only planned by hybrid_astar, not {kind}"))),
     }
+}
+
+/// The planner for a whole request: as [`planner_with`], and for `hybrid_astar` with the
+/// request's smoothing switch and clearance preference.
+///
+/// # Errors
+/// `Invalid` for reverse driving or a clearance preference with a planner other than
+/// `hybrid_astar`.
+pub fn planner_for_request(ext: &nomopp_proto::msg::PlanRequestExt) -> Result<Box<dyn Planner>, PlanError> {
+    let kind = ext.base.planner;
+    if kind != PlannerKind::HybridAstar {
+        if ext.clearance.is_some() {
+            return Err(PlanError::Invalid(format!("clearance is only planned by hybrid_astar, not {kind}")));
+        }
+        return planner_with(kind, ext.reverse.as_ref());
+    }
+    let params = hybrid_astar::HybridAstarParams {
+        reverse: ext.reverse.filter(|r| r.enabled).map(|r| (&r).into()).unwrap_or_default(),
+        smooth: ext.smooth.then(hybrid_astar::SmoothParams::default),
+        clearance: ext.clearance.as_ref().map(Into::into),
+        ..Default::default()
+    };
+    Ok(Box::new(hybrid_astar::HybridAstar::new(params)))
 }
 
 /// The planner for a wire name, with default parameters.

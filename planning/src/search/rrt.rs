@@ -24,7 +24,7 @@
 //! its budget (time limit or `max_samples`) runs out. `expansions` counts samples drawn.
 use super::hybrid_astar::analytic::{dubins_shot, dubins_steer, ShotSpec};
 use super::hybrid_astar::heuristic::dubins_distance as dubins_length;
-use super::{check_endpoints, Budget, Planner, Problem, Solution};
+use super::{check_endpoints, Budget, GoalHeading, PlanOptions, Planner, Problem, Solution};
 use crate::collision::Env;
 use crate::error::PlanError;
 use crate::geom::{path_length, Pose};
@@ -182,7 +182,22 @@ fn sample_free(env: &Env, rng: &mut ChaCha8Rng, r: f64) -> Option<Pose> {
     None
 }
 
-fn grow(params: &RrtParams, star: bool, problem: &Problem, env: &Env, budget: &Budget) -> Result<Solution, PlanError> {
+/// The shot from `from` to the goal under `options`: nothing to add when `from` already
+/// counts as arrived, else the first free Dubins curve to an accepted goal heading.
+fn goal_shot(env: &Env, from: &Pose, goal: &Pose, spec: &ShotSpec, options: &PlanOptions) -> Option<Vec<Pose>> {
+    if options.relaxed() && options.arrived(from, goal) {
+        return Some(Vec::new());
+    }
+    if options.goal_heading == GoalHeading::Exact {
+        return dubins_shot(env, from, goal, spec);
+    }
+    let rho = spec.turning_radius_m;
+    super::hybrid_astar::goal_targets(from, goal, options.goal_heading, &|a: &Pose, b: &Pose| dubins_length(a, b, rho))
+        .iter()
+        .find_map(|t| dubins_shot(env, from, t, spec))
+}
+
+fn grow(params: &RrtParams, star: bool, problem: &Problem, env: &Env, budget: &Budget, options: &PlanOptions) -> Result<Solution, PlanError> {
     check_endpoints(problem, env)?;
     let rho = problem.robot.min_turning_radius_m;
     if !(rho.is_finite() && rho > 0.0) {
@@ -204,7 +219,7 @@ fn grow(params: &RrtParams, star: bool, problem: &Problem, env: &Env, budget: &B
     g.add(TreeNode { pose: start, parent: None, cost: 0.0, edge: Vec::new() });
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
     let mut best: Option<(f64, usize, Vec<Pose>)> = None;
-    if let Some(tail) = dubins_shot(env, &start, &goal, &g.spec) {
+    if let Some(tail) = goal_shot(env, &start, &goal, &g.spec, options) {
         let len = path_length(&[vec![start], tail.clone()].concat());
         best = Some((len, 0, tail));
         if !star {
@@ -216,6 +231,12 @@ fn grow(params: &RrtParams, star: bool, problem: &Problem, env: &Env, budget: &B
         if samples % 64 == 0 && budget.exhausted() {
             if best.is_some() {
                 break;
+            }
+            if options.best_effort {
+                // The node nearest the goal, and the path to it.
+                let near = g.index.nearest_one::<SquaredEuclidean>(&[goal.x, goal.y]).item as usize;
+                let path = g.path_to(near, &[]);
+                return Ok(Solution { length_m: path_length(&path), path, expansions: samples, directions: None, partial: true });
             }
             return Err(budget.timeout(samples));
         }
@@ -243,7 +264,7 @@ fn grow(params: &RrtParams, star: bool, problem: &Problem, env: &Env, budget: &B
             let Some(&end) = edge.last() else { continue };
             let cost = g.nodes[from_id].cost + path_length(&[vec![from], edge.clone()].concat());
             let id = g.add(TreeNode { pose: end, parent: Some(from_id), cost, edge });
-            if let Some(tail) = dubins_shot(env, &end, &goal, &g.spec) {
+            if let Some(tail) = goal_shot(env, &end, &goal, &g.spec, options) {
                 best = Some((cost + path_length(&[vec![end], tail.clone()].concat()), id, tail));
                 break;
             }
@@ -303,9 +324,12 @@ fn grow(params: &RrtParams, star: bool, problem: &Problem, env: &Env, budget: &B
                 }
             }
         }
-        let to_goal = dubins_length(&target, &goal, rho);
+        let to_goal = match options.goal_heading {
+            GoalHeading::Exact => dubins_length(&target, &goal, rho),
+            _ => crate::geom::distance(&target, &goal),
+        };
         if best.as_ref().is_none_or(|b| cost + to_goal < b.0) {
-            if let Some(tail) = dubins_shot(env, &target, &goal, &g.spec) {
+            if let Some(tail) = goal_shot(env, &target, &goal, &g.spec, options) {
                 best = Some((cost + path_length(&[vec![target], tail.clone()].concat()), id, tail));
                 if !star {
                     break;
@@ -335,7 +359,7 @@ fn finish(g: &Grower, best: Option<(f64, usize, Vec<Pose>)>, samples: u64) -> Re
     match best {
         Some((_, id, tail)) => {
             let path = g.path_to(id, &tail);
-            Ok(Solution { length_m: path_length(&path), path, expansions: samples, directions: None })
+            Ok(Solution { length_m: path_length(&path), path, expansions: samples, directions: None, partial: false })
         }
         None => Err(PlanError::NoPath(format!("no path after {samples} samples"))),
     }
@@ -345,8 +369,8 @@ impl Planner for Rrt {
     fn name(&self) -> &'static str {
         "rrt"
     }
-    fn plan(&self, problem: &Problem, env: &Env, budget: &Budget) -> Result<Solution, PlanError> {
-        grow(&self.params, false, problem, env, budget)
+    fn plan_with(&self, problem: &Problem, env: &Env, budget: &Budget, options: &PlanOptions) -> Result<Solution, PlanError> {
+        grow(&self.params, false, problem, env, budget, options)
     }
 }
 
@@ -354,8 +378,8 @@ impl Planner for RrtStar {
     fn name(&self) -> &'static str {
         "rrt_star"
     }
-    fn plan(&self, problem: &Problem, env: &Env, budget: &Budget) -> Result<Solution, PlanError> {
-        grow(&self.params, true, problem, env, budget)
+    fn plan_with(&self, problem: &Problem, env: &Env, budget: &Budget, options: &PlanOptions) -> Result<Solution, PlanError> {
+        grow(&self.params, true, problem, env, budget, options)
     }
 }
 

@@ -170,13 +170,14 @@ pub fn search(
     }
     let mut goal_from = usize::MAX;
     let mut expansions: u64 = 0;
+    let mut nearest = (u64::MAX, usize::MAX);
     loop {
         let (nodes, queue, parents, stamp) = s.parts();
         let Some(node) = queue.pop() else { break };
         let p = node as usize;
         if p == goal {
             let cost = g_of_word(nodes[goal], stamp);
-            return Ok(Found { cells: trace(&j, parents, goal_from), cost, expansions });
+            return Ok(Found { cells: trace(&j, parents, goal_from), cost, expansions, partial: false });
         }
         let w = nodes[p];
         if w & CLOSED != 0 {
@@ -185,10 +186,17 @@ pub fn search(
         nodes[p] = w | CLOSED;
         let g = g_of_word(w, stamp);
         expansions += 1;
+        let (x, y) = q.xy(p);
+        if q.best_effort {
+            nearest = nearest.min((q.h(x, y), p));
+        }
         if expansions & (POLL_INTERVAL - 1) == 0 && budget.exhausted() {
+            if q.best_effort {
+                let cost = g_of_word(nodes[nearest.1], stamp);
+                return Ok(Found { cells: trace(&j, parents, nearest.1), cost, expansions, partial: true });
+            }
             return Err(budget.timeout(expansions));
         }
-        let (x, y) = q.xy(p);
         let from = match parents[p] {
             NO_PARENT => None,
             a => {

@@ -56,7 +56,7 @@ mod queue;
 pub use moves::CACHE_ENTRIES;
 pub use plain::{POLL_INTERVAL, SCRATCH_KEEP_CELLS};
 
-use super::{check_endpoints, Budget, Planner, Problem, Solution};
+use super::{check_endpoints, Budget, PlanOptions, Planner, Problem, Solution};
 use crate::collision::Env;
 use crate::error::PlanError;
 use crate::geom::{self, Pose};
@@ -147,7 +147,7 @@ impl GridAstar {
             return Err(PlanError::GoalBlocked { x: goal.0 as f64, y: goal.1 as f64 });
         }
         let cells = t.pw() * t.ph();
-        let q = Query { env, table: t, fx: Fixed::for_cells(cells), goal: ((goal.0 + 1) as u32, (goal.1 + 1) as u32), slack: 0 };
+        let q = Query { env, table: t, fx: Fixed::for_cells(cells), goal: ((goal.0 + 1) as u32, (goal.1 + 1) as u32), slack: 0, best_effort: false };
         with_scratch(cells, &q.fx, |s: &mut Scratch| {
             let f = run(self.search, radius_m, &q, s, &[(ps, 0)], &[(pg, 0)], budget)?;
             Ok(CellPath {
@@ -196,7 +196,10 @@ impl Planner for GridAstar {
         "astar"
     }
 
-    fn plan(&self, problem: &Problem, env: &Env, budget: &Budget) -> Result<Solution, PlanError> {
+    /// The goal options: the exact goal position meets any tolerance, and grid paths carry
+    /// no goal heading, so only `best_effort` changes the search (the path to the expanded
+    /// cell nearest the goal when the budget runs out).
+    fn plan_with(&self, problem: &Problem, env: &Env, budget: &Budget, options: &PlanOptions) -> Result<Solution, PlanError> {
         check_endpoints(problem, env)?;
         let (start, goal) = (problem.start, problem.goal);
         let r = problem.robot.radius_m;
@@ -207,7 +210,7 @@ impl Planner for GridAstar {
             path.dedup_by(|b, a| a.x == b.x && a.y == b.y);
             let mut path = geom::densify(&path, max_step);
             geom::headings_along_travel(&mut path);
-            Solution { length_m: geom::path_length(&path), path, expansions, directions: None }
+            Solution { length_m: geom::path_length(&path), path, expansions, directions: None, partial: false }
         };
         let (Some(sc), Some(gc)) = (grid.world_to_cell(start.x, start.y), grid.world_to_cell(goal.x, goal.y)) else {
             return Err(PlanError::Invalid("start or goal outside the map".into()));
@@ -229,7 +232,7 @@ impl Planner for GridAstar {
         let cells = t.pw() * t.ph();
         let fx = Fixed::for_cells(cells);
         let slack = if targets.len() == 1 && targets[0].0 == t.pidx(gc.0, gc.1) { 0 } else { fx.diag };
-        let q = Query { env, table: t, fx, goal: ((gc.0 + 1) as u32, (gc.1 + 1) as u32), slack };
+        let q = Query { env, table: t, fx, goal: ((gc.0 + 1) as u32, (gc.1 + 1) as u32), slack, best_effort: options.best_effort };
         let fixed = |v: &[(usize, f64)]| v.iter().map(|&(p, c)| (p, fx.from_cells(c))).collect::<Vec<_>>();
         let (seeds, targets) = (fixed(&seeds), fixed(&targets));
         let found = with_scratch(cells, &q.fx, |s: &mut Scratch| run(self.search, r, &q, s, &seeds, &targets, budget))?;
@@ -239,6 +242,11 @@ impl Planner for GridAstar {
             let (cx, cy) = t.cell(p);
             let (x, y) = grid.cell_to_world(cx, cy);
             path.push(Pose::new(x, y, 0.0));
+        }
+        if found.partial {
+            let mut sol = finish(path, found.expansions);
+            sol.partial = true;
+            return Ok(sol);
         }
         path.push(goal);
         Ok(finish(path, found.expansions))

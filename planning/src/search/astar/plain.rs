@@ -229,6 +229,9 @@ pub struct Query<'a> {
     pub goal: (u32, u32),
     /// Subtracted from the octile heuristic (when the goal is reached through neighbours).
     pub slack: u64,
+    /// On a spent budget, return the cells to the expanded cell nearest the goal (by the
+    /// heuristic) as a partial [`Found`] instead of `Timeout`.
+    pub best_effort: bool,
 }
 
 impl Query<'_> {
@@ -256,6 +259,8 @@ pub struct Found {
     pub cost: u64,
     /// Nodes expanded.
     pub expansions: u64,
+    /// The budget ran out: `cells` end at the expanded cell nearest the goal.
+    pub partial: bool,
 }
 
 /// Queues the `sources` (padded index, `g`) of a search.
@@ -326,6 +331,7 @@ pub fn search(
     let (t_lo, t_hi) = target_range(targets);
     let mut goal_from = usize::MAX;
     let mut expansions: u64 = 0;
+    let mut nearest = (u64::MAX, usize::MAX);
     loop {
         let Scratch { queue, nodes, .. } = &mut *s;
         let Some(node) = queue.pop() else {
@@ -334,7 +340,7 @@ pub fn search(
         let p = node as usize;
         if p == goal {
             let cells = s.trace_back(q.table, q.env, &q.fx, goal_from);
-            return Ok(Found { cells, cost: s.g(goal), expansions });
+            return Ok(Found { cells, cost: s.g(goal), expansions, partial: false });
         }
         let w = nodes[p];
         if w & CLOSED != 0 {
@@ -343,7 +349,15 @@ pub fn search(
         nodes[p] = w | CLOSED;
         let g = g_of_word(w, stamp);
         expansions += 1;
+        if q.best_effort {
+            let (x, y) = q.xy(p);
+            nearest = nearest.min((q.h(x, y), p));
+        }
         if expansions & (POLL_INTERVAL - 1) == 0 && budget.exhausted() {
+            if q.best_effort {
+                let cells = s.trace_back(q.table, q.env, &q.fx, nearest.1);
+                return Ok(Found { cells, cost: s.g(nearest.1), expansions, partial: true });
+            }
             return Err(budget.timeout(expansions));
         }
         if p >= t_lo && p <= t_hi {

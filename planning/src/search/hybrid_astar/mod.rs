@@ -48,16 +48,20 @@
 //! (with the same motion table and heuristic) instead of starting from scratch. Costs `g` of
 //! kept nodes stay valid because static obstacles only ever add to the map.
 pub mod analytic;
+pub mod clearance;
 pub mod heuristic;
 pub mod motion;
 pub mod node;
 pub mod reeds_shepp;
+pub mod smooth;
 
+pub use clearance::ClearanceCost;
 pub use heuristic::{Heuristic, ObstacleHeuristic};
+pub use smooth::SmoothParams;
 pub use motion::{Direction, MotionTable, Primitive, Steering};
 pub use node::{Node, NodeId, OpenEntry, SearchTree, StateKey};
 
-use super::{check_endpoints, Budget, Planner, Problem, Solution};
+use super::{check_endpoints, Budget, GoalHeading, PlanOptions, Planner, Problem, Solution};
 use crate::collision::Env;
 use crate::error::PlanError;
 use crate::geom::{distance, path_length, Pose};
@@ -132,6 +136,11 @@ pub struct HybridAstarParams {
     pub budget_check_interval: u64,
     /// Reverse driving. Default off.
     pub reverse: ReverseParams,
+    /// The smoother run on the found path by [`Planner::plan_with`] ([`smooth`]); `None`
+    /// returns the lattice path as searched. Default on.
+    pub smooth: Option<SmoothParams>,
+    /// Extra cost near obstacles ([`clearance`]). Default none.
+    pub clearance: Option<ClearanceCost>,
 }
 
 impl Default for HybridAstarParams {
@@ -150,6 +159,8 @@ impl Default for HybridAstarParams {
             obstacle_grid_factor: 2,
             budget_check_interval: 256,
             reverse: ReverseParams::default(),
+            smooth: Some(SmoothParams::default()),
+            clearance: None,
         }
     }
 }
@@ -209,6 +220,9 @@ impl HybridAstar {
         if p.analytic_interval == 0 || p.budget_check_interval == 0 || p.obstacle_grid_factor == 0 {
             return Err(PlanError::Invalid("intervals and the grid factor must be at least 1".into()));
         }
+        if p.clearance.is_some_and(|c| !c.is_valid()) {
+            return Err(PlanError::Invalid("the clearance weight must be finite and not negative, its band positive".into()));
+        }
         let rev = &p.reverse;
         if !(rev.penalty.is_finite() && rev.penalty >= 1.0) || !ok(rev.switch_penalty_m) {
             return Err(PlanError::Invalid("the reverse penalty must be at least 1 and the switch penalty not negative".into()));
@@ -224,6 +238,19 @@ impl HybridAstar {
     /// unreachable, the open list empties or `max_expansions` is reached; `Timeout` when the
     /// budget runs out.
     pub fn search(&self, problem: &Problem, env: &Env, budget: &Budget) -> Result<SearchOutcome, PlanError> {
+        self.search_with(problem, env, budget, &PlanOptions::default())
+    }
+
+    /// Searches under goal and time `options` and keeps the search tree. A goal tolerance
+    /// ends the search at the first expanded node that [`PlanOptions::arrived`]; the analytic
+    /// shot aims at the accepted goal headings (both for `either`; for `any`, the three of
+    /// nine candidates with the shortest curves), and the heuristic takes the least over
+    /// them, less the xy tolerance. With `best_effort`, a spent budget returns the path to
+    /// the expanded node nearest the goal by the heuristic, flagged `partial`.
+    ///
+    /// # Errors
+    /// As [`HybridAstar::search`]; no `Timeout` under `best_effort`.
+    pub fn search_with(&self, problem: &Problem, env: &Env, budget: &Budget, options: &PlanOptions) -> Result<SearchOutcome, PlanError> {
         // 1. Validate the query and build the per-query tables.
         check_endpoints(problem, env)?;
         self.validate()?;
@@ -250,17 +277,26 @@ impl HybridAstar {
                 obstacle.settled()
             )));
         }
-        if budget.exhausted() {
-            return Err(budget.timeout(0));
-        }
+        let flipped = Pose::new(goal.x, goal.y, crate::geom::wrap_angle(goal.theta + std::f64::consts::PI));
+        let curve = |q: &Pose, g: &Pose| {
+            if reverse {
+                reeds_shepp::reeds_shepp_distance(q, g, rho)
+            } else {
+                heuristic::dubins_distance(q, g, rho)
+            }
+        };
+        let tol_xy = options.goal_xy_tolerance_m;
         let heuristic = |q: &Pose| -> Option<f64> {
             let lb = obstacle.lower_bound(q.x, q.y)?;
-            Some(p.heuristic_weight * match p.heuristic {
-                Heuristic::Euclidean => distance(q, &goal),
-                Heuristic::DubinsAndObstacle if reverse => reeds_shepp::reeds_shepp_distance(q, &goal, rho).max(lb),
-                Heuristic::DubinsAndObstacle => heuristic::dubins_distance(q, &goal, rho).max(lb),
-            })
+            let h = match (p.heuristic, options.goal_heading) {
+                (Heuristic::Euclidean, _) | (_, GoalHeading::Any) => distance(q, &goal).max(lb),
+                (Heuristic::DubinsAndObstacle, GoalHeading::Exact) => curve(q, &goal).max(lb),
+                (Heuristic::DubinsAndObstacle, GoalHeading::Either) => curve(q, &goal).min(curve(q, &flipped)).max(lb),
+            };
+            Some(p.heuristic_weight * (h - tol_xy).max(0.0))
         };
+        let clearance = p.clearance.filter(|c| c.weight > 0.0);
+        let relaxed = options.relaxed();
         let shot = ShotSpec {
             turning_radius_m: rho,
             max_piece_m: 2.0 * res,
@@ -288,7 +324,15 @@ impl HybridAstar {
         });
         tree.best.insert(start_key, (0.0, id0));
         tree.open.push(OpenEntry { f: h0, g: 0.0, node: id0 });
+        if budget.exhausted() {
+            if options.best_effort {
+                return Ok(self.finish_partial(tree, id0, 0, motion, obstacle));
+            }
+            return Err(budget.timeout(0));
+        }
 
+        // The expanded node nearest the goal (by the heuristic), for `best_effort`.
+        let mut nearest = (f64::INFINITY, id0);
         let mut expansions: u64 = 0;
         let mut countdown: u32 = 1;
         // 4. Main loop: pop, skip stale, close, maybe shoot, expand.
@@ -299,8 +343,17 @@ impl HybridAstar {
             }
             tree.closed.insert(node.key);
             expansions += 1;
+            if entry.f - entry.g < nearest.0 {
+                nearest = (entry.f - entry.g, entry.node);
+            }
             if expansions.is_multiple_of(p.budget_check_interval) && budget.exhausted() {
+                if options.best_effort {
+                    return Ok(self.finish_partial(tree, nearest.1, expansions, motion, obstacle));
+                }
                 return Err(budget.timeout(expansions));
+            }
+            if relaxed && options.arrived(&node.pose, &goal) {
+                return Ok(self.finish(tree, entry.node, Vec::new(), expansions, motion, obstacle));
             }
             if expansions > p.max_expansions {
                 return Err(PlanError::NoPath(format!("gave up after {} expansions", p.max_expansions)));
@@ -309,17 +362,19 @@ impl HybridAstar {
             // 4a. Analytic expansion, more often near the goal.
             countdown = countdown.saturating_sub(1);
             if countdown == 0 {
-                let tail = if reverse {
-                    // The cheapest curve under the search's own reverse costs.
-                    let w = reeds_shepp::Weights {
-                        reverse: p.reverse.penalty,
-                        switch_m: p.reverse.switch_penalty_m,
-                        arriving_reverse: node.parent.map(|_| node.direction == Direction::Reverse),
-                    };
-                    reeds_shepp_shot(env, &node.pose, &goal, &shot, &w)
-                } else {
-                    dubins_shot(env, &node.pose, &goal, &shot).map(|t| t.into_iter().map(|q| (q, Direction::Forward)).collect())
-                };
+                let tail = goal_targets(&node.pose, &goal, options.goal_heading, &curve).iter().find_map(|target| {
+                    if reverse {
+                        // The cheapest curve under the search's own reverse costs.
+                        let w = reeds_shepp::Weights {
+                            reverse: p.reverse.penalty,
+                            switch_m: p.reverse.switch_penalty_m,
+                            arriving_reverse: node.parent.map(|_| node.direction == Direction::Reverse),
+                        };
+                        reeds_shepp_shot(env, &node.pose, target, &shot, &w)
+                    } else {
+                        dubins_shot(env, &node.pose, target, &shot).map(|t| t.into_iter().map(|q| (q, Direction::Forward)).collect())
+                    }
+                });
                 if let Some(tail) = tail {
                     return Ok(self.finish(tree, entry.node, tail, expansions, motion, obstacle));
                 }
@@ -345,6 +400,9 @@ impl HybridAstar {
                     cost += prim.length_m * p.non_straight_penalty;
                 }
                 cost += prim.length_m * p.steering_change_penalty * (share - parent_share).abs();
+                if let Some(c) = &clearance {
+                    cost += prim.length_m * c.density(env, end.x, end.y, radius);
+                }
                 // A change of direction (the start may leave either way).
                 if node.parent.is_some() && prim.direction != node.direction {
                     cost += p.reverse.switch_penalty_m;
@@ -404,7 +462,7 @@ impl HybridAstar {
         });
         let length_m = path_length(&path);
         SearchOutcome {
-            solution: Solution { path, length_m, expansions, directions },
+            solution: Solution { path, length_m, expansions, directions, partial: false },
             tree,
             goal_node,
             tail: tail.iter().map(|t| t.0).collect(),
@@ -413,6 +471,54 @@ impl HybridAstar {
             obstacle,
         }
     }
+}
+
+impl HybridAstar {
+    /// The path to `node` (the budget ran out), flagged partial.
+    fn finish_partial(&self, tree: SearchTree, node: NodeId, expansions: u64, motion: MotionTable, obstacle: ObstacleHeuristic) -> SearchOutcome {
+        let mut out = self.finish(tree, node, Vec::new(), expansions, motion, obstacle);
+        out.solution.partial = true;
+        out
+    }
+
+    /// Smooths a found path with [`smooth::smooth_path`] under these parameters (as found
+    /// when smoothing is off).
+    pub fn smooth_solution(&self, mut sol: Solution, problem: &Problem, env: &Env, budget: &Budget) -> Solution {
+        let Some(params) = &self.params.smooth else { return sol };
+        let spec = smooth::SmoothSpec {
+            env,
+            shot: ShotSpec {
+                turning_radius_m: problem.robot.min_turning_radius_m,
+                max_piece_m: 2.0 * env.grid().resolution(),
+                max_chord_error_m: self.params.max_chord_error_m,
+                robot_radius_m: problem.robot.radius_m,
+            },
+            clearance: self.params.clearance.filter(|c| c.weight > 0.0),
+        };
+        let out = smooth::smooth_path(&sol.path, sol.directions.as_deref(), &spec, params, budget);
+        sol.length_m = path_length(&out.path);
+        sol.path = out.path;
+        sol.directions = out.directions;
+        sol
+    }
+}
+
+/// The goal poses an analytic shot from `from` aims at, nearest (by `curve`) first.
+pub(crate) fn goal_targets(from: &Pose, goal: &Pose, mode: GoalHeading, curve: &dyn Fn(&Pose, &Pose) -> f64) -> Vec<Pose> {
+    let at = |theta: f64| Pose::new(goal.x, goal.y, crate::geom::wrap_angle(theta));
+    let mut targets = match mode {
+        GoalHeading::Exact => return vec![*goal],
+        GoalHeading::Either => vec![*goal, at(goal.theta + std::f64::consts::PI)],
+        GoalHeading::Any => {
+            let bearing = (goal.y - from.y).atan2(goal.x - from.x);
+            let mut v: Vec<Pose> = (0..8).map(|k| at(bearing + k as f64 * std::f64::consts::FRAC_PI_4)).collect();
+            v.push(*goal);
+            v
+        }
+    };
+    let mut keyed: Vec<(f64, Pose)> = targets.drain(..).map(|t| (curve(from, &t), t)).collect();
+    keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
+    keyed.into_iter().take(3).map(|k| k.1).collect()
 }
 
 /// The end pose of primitive `prim` from `from` (the same value as its last chord pose).
@@ -437,8 +543,9 @@ impl Planner for HybridAstar {
     fn name(&self) -> &'static str {
         "hybrid_astar"
     }
-    fn plan(&self, problem: &Problem, env: &Env, budget: &Budget) -> Result<Solution, PlanError> {
-        self.search(problem, env, budget).map(|o| o.solution)
+    fn plan_with(&self, problem: &Problem, env: &Env, budget: &Budget, options: &PlanOptions) -> Result<Solution, PlanError> {
+        let sol = self.search_with(problem, env, budget, options)?.solution;
+        Ok(self.smooth_solution(sol, problem, env, budget))
     }
 }
 
