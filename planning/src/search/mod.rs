@@ -253,3 +253,74 @@ pub fn planner_for(kind: PlannerKind) -> Result<Box<dyn Planner>, PlanError> {
         PlannerKind::RrtStar => Ok(Box::new(rrt::RrtStar::default())),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::generate;
+    use crate::path_check::{check_path, PathContract};
+    use std::f64::consts::PI;
+
+    const ROBOT: RobotModel = RobotModel { radius_m: 0.3, min_turning_radius_m: 1.0 };
+
+    #[test]
+    fn heading_modes_judge_the_arrival() {
+        let goal = Pose::new(1.0, 1.0, 0.5);
+        let exact = PlanOptions { goal_xy_tolerance_m: 0.2, goal_yaw_tolerance_rad: 0.1, ..Default::default() };
+        assert!(exact.arrived(&Pose::new(1.1, 1.0, 0.55), &goal));
+        assert!(!exact.arrived(&Pose::new(1.3, 1.0, 0.5), &goal));
+        assert!(!exact.arrived(&Pose::new(1.0, 1.0, 0.5 + PI), &goal));
+        let either = PlanOptions { goal_heading: GoalHeading::Either, ..exact };
+        assert!(either.arrived(&Pose::new(1.0, 1.0, 0.5 - PI + 0.05), &goal));
+        assert!(!either.arrived(&Pose::new(1.0, 1.0, 0.5 + PI / 2.0), &goal));
+        let any = PlanOptions { goal_heading: GoalHeading::Any, ..exact };
+        assert!(any.arrived(&Pose::new(1.0, 1.0, 2.0), &goal));
+        assert!(!PlanOptions::default().relaxed() && any.relaxed());
+    }
+
+    /// Every planner under a goal tolerance ends within it, passing the checker.
+    #[test]
+    fn every_planner_honours_a_goal_tolerance() {
+        let w = generate::warehouse(1);
+        let env = Env::new(std::sync::Arc::new(w.grid.clone()), false);
+        let pb = Problem { start: w.start, goal: w.goal, robot: ROBOT };
+        let opts = PlanOptions { goal_xy_tolerance_m: 0.8, goal_yaw_tolerance_rad: 0.4, ..Default::default() };
+        for kind in [PlannerKind::HybridAstar, PlannerKind::Astar, PlannerKind::Rrt, PlannerKind::RrtStar] {
+            let p = planner_for(kind).unwrap();
+            let sol = p.plan_with(&pb, &env, &Budget::with_time_limit(10.0), &opts).unwrap_or_else(|e| panic!("{kind}: {e}"));
+            assert!(!sol.partial);
+            let c = match kind {
+                PlannerKind::Astar => PathContract::grid(pb.start, pb.goal, 0.3, 0.1).with_goal_tolerance(0.8, None),
+                _ => PathContract::car(pb.start, pb.goal, &ROBOT, 0.1).with_goal_tolerance(0.8, Some(0.4)),
+            };
+            check_path(&w.grid, &sol.path, &c).unwrap_or_else(|e| panic!("{kind}: {e}"));
+        }
+    }
+
+    /// Under `best_effort` a spent budget is a partial path from the start, never `Timeout`.
+    #[test]
+    fn best_effort_returns_partial_paths_in_every_planner() {
+        let w = generate::maze(1);
+        let env = Env::new(std::sync::Arc::new(w.grid.clone()), false);
+        let pb = Problem { start: w.start, goal: w.goal, robot: ROBOT };
+        let best = PlanOptions { best_effort: true, ..Default::default() };
+        for kind in [PlannerKind::HybridAstar, PlannerKind::Astar, PlannerKind::Rrt, PlannerKind::RrtStar] {
+            let p = planner_for(kind).unwrap();
+            let r = p.plan(&pb, &env, &Budget::with_time_limit(0.0));
+            assert!(matches!(r, Err(PlanError::Timeout { .. })), "{kind}: {r:?}");
+            let sol = p.plan_with(&pb, &env, &Budget::with_time_limit(0.0), &best).unwrap_or_else(|e| panic!("{kind}: {e}"));
+            assert!(sol.partial, "{kind}");
+            assert!(crate::geom::distance(&sol.path[0], &pb.start) < 1e-9, "{kind}");
+            let c = match kind {
+                PlannerKind::Astar => PathContract::grid(pb.start, pb.goal, 0.3, 0.1),
+                _ => PathContract::car(pb.start, pb.goal, &ROBOT, 0.1),
+            };
+            check_path(&w.grid, &sol.path, &c.with_goal_tolerance(1e3, None)).unwrap_or_else(|e| panic!("{kind}: {e}"));
+        }
+        // Grid A* gets a few hundred cells before its first poll: its partial path goes
+        // somewhere, and ends nearer the goal than the start.
+        let sol = planner_for(PlannerKind::Astar).unwrap().plan_with(&pb, &env, &Budget::with_time_limit(0.0), &best).unwrap();
+        let end = sol.path.last().unwrap();
+        assert!(crate::geom::distance(end, &pb.goal) < crate::geom::distance(&pb.start, &pb.goal));
+    }
+}

@@ -15,7 +15,10 @@
 //! curve from pose `i` to pose `j` (both with their headings) in chord pieces at most
 //! `2 * resolution` long, each passing [`Env::segment_free`] for the disc, and counts only if
 //! it costs no more than the poses it replaces. It is then taken when strictly cheaper
-//! (else the original poses are kept) and `j` becomes the next anchor. Passes repeat on the
+//! (else the original poses are kept) and `j` becomes the next anchor. Each anchor that
+//! joins a shortcut is then moved (sideways, along its heading, or turned; steps halving from
+//! 0.4 m to 0.05 m) while the two curves through it get cheaper and stay free: the lattice
+//! put it where the search happened to pass, not where the shortest curve would. Passes repeat on the
 //! result until one gains less than [`SmoothParams::min_gain_m`] or [`SmoothParams::passes`]
 //! are done. The cost of a polyline is its length, plus the clearance penalty of
 //! [`super::clearance::ClearanceCost`] when the request has one, so that shortcuts do not
@@ -39,11 +42,14 @@ pub struct SmoothParams {
     pub passes: u32,
     /// A pass gaining less than this (metres of cost) ends the smoothing. Default 0.01.
     pub min_gain_m: f64,
+    /// After each pass, move the anchors between shortcuts while that shortens the two
+    /// curves through them. Default true.
+    pub refine: bool,
 }
 
 impl Default for SmoothParams {
     fn default() -> Self {
-        SmoothParams { passes: 4, min_gain_m: 0.01 }
+        SmoothParams { passes: 4, min_gain_m: 0.01, refine: true }
     }
 }
 
@@ -137,7 +143,7 @@ fn smooth_stretch(stretch: &[Pose], spec: &SmoothSpec<'_>, params: &SmoothParams
     let mut cur = stretch.to_vec();
     let mut cost = spec.cost(&cur);
     for _ in 0..params.passes {
-        let next = shortcut_pass(&cur, spec, budget);
+        let next = shortcut_pass(&cur, spec, params, budget);
         let c = spec.cost(&next);
         if c < cost {
             cur = next;
@@ -151,19 +157,106 @@ fn smooth_stretch(stretch: &[Pose], spec: &SmoothSpec<'_>, params: &SmoothParams
     cur
 }
 
-/// One greedy pass of shortcuts over `q` (driven forward), never costlier than `q`.
-fn shortcut_pass(q: &[Pose], spec: &SmoothSpec<'_>, budget: &Budget) -> Vec<Pose> {
+/// A piece of a smoothed stretch: the poses after its start anchor, ending at its end
+/// anchor, and whether it is a Dubins shortcut (else a piece of the input).
+#[derive(Debug, Clone)]
+struct Piece {
+    poses: Vec<Pose>,
+    shortcut: bool,
+}
+
+impl Piece {
+    fn end(&self) -> Pose {
+        *self.poses.last().expect("a piece has at least its end")
+    }
+}
+
+/// One greedy pass of shortcuts over `q` (driven forward), never costlier than `q`, then
+/// [`refine`] of the anchors between shortcuts; flattened.
+fn shortcut_pass(q: &[Pose], spec: &SmoothSpec<'_>, params: &SmoothParams, budget: &Budget) -> Vec<Pose> {
+    let mut pieces = shortcut_pieces(q, spec, budget);
+    if params.refine {
+        refine(q[0], &mut pieces, spec, budget);
+    }
+    let mut out = vec![q[0]];
+    for p in pieces {
+        out.extend(p.poses);
+    }
+    out
+}
+
+/// Moves each anchor that joins a shortcut to its neighbours (sideways, along, turned) while
+/// the two curves through it get cheaper and stay free: coordinate descent with steps
+/// halving from 0.4 m / 0.2 rad down to 0.05 m / 0.025 rad.
+fn refine(start: Pose, pieces: &mut [Piece], spec: &SmoothSpec<'_>, budget: &Budget) {
+    let n = pieces.len();
+    if n < 2 {
+        return;
+    }
+    let mut step_m = 0.4;
+    while step_m >= 0.05 - 1e-12 {
+        let step_rad = 0.5 * step_m;
+        let mut rounds = 0;
+        loop {
+            let mut improved = false;
+            for k in 0..n - 1 {
+                if !(pieces[k].shortcut || pieces[k + 1].shortcut) {
+                    continue;
+                }
+                if budget.exhausted() {
+                    return;
+                }
+                let from = if k == 0 { start } else { pieces[k - 1].end() };
+                let (a, to) = (pieces[k].end(), pieces[k + 1].end());
+                let old = spec.cost(&[&[from][..], &pieces[k].poses[..]].concat()) + spec.cost(&[&[a][..], &pieces[k + 1].poses[..]].concat());
+                let (c, s) = (a.theta.cos(), a.theta.sin());
+                let moves = [
+                    (-s * step_m, c * step_m, 0.0),
+                    (s * step_m, -c * step_m, 0.0),
+                    (c * step_m, s * step_m, 0.0),
+                    (-c * step_m, -s * step_m, 0.0),
+                    (0.0, 0.0, step_rad),
+                    (0.0, 0.0, -step_rad),
+                ];
+                for (dx, dy, dt) in moves {
+                    let m = Pose::new(a.x + dx, a.y + dy, wrap_angle(a.theta + dt));
+                    let Some(first) = dubins_shot(spec.env, &from, &m, &spec.shot) else { continue };
+                    let c1 = spec.cost(&[&[from][..], &first[..]].concat());
+                    if c1 >= old {
+                        continue;
+                    }
+                    let Some(second) = dubins_shot(spec.env, &m, &to, &spec.shot) else { continue };
+                    let c2 = spec.cost(&[&[m][..], &second[..]].concat());
+                    if c1 + c2 < old - 1e-9 {
+                        pieces[k] = Piece { poses: first, shortcut: true };
+                        pieces[k + 1] = Piece { poses: second, shortcut: true };
+                        improved = true;
+                        break;
+                    }
+                }
+            }
+            rounds += 1;
+            if !improved || rounds >= 8 {
+                break;
+            }
+        }
+        step_m *= 0.5;
+    }
+}
+
+/// The greedy shortcuts over `q`: pieces from `q[0]` to its last pose.
+fn shortcut_pieces(q: &[Pose], spec: &SmoothSpec<'_>, budget: &Budget) -> Vec<Piece> {
     let n = q.len();
     // prefix[k]: cost of q[0..=k].
     let mut prefix = vec![0.0; n];
     for k in 1..n {
         prefix[k] = prefix[k - 1] + spec.cost(&q[k - 1..=k]);
     }
-    let mut out = vec![q[0]];
+    let mut out = Vec::new();
     let mut i = 0;
     while i < n - 1 {
         if budget.exhausted() {
-            out.extend_from_slice(&q[i + 1..]);
+            out.extend(q[i + 1..].iter().map(|p| Piece { poses: vec![*p], shortcut: false }));
             break;
         }
         // `try_to(j)`: the shortcut from i to j if free and no costlier than q[i..=j].
@@ -212,8 +305,8 @@ fn shortcut_pass(q: &[Pose], spec: &SmoothSpec<'_>, budget: &Budget) -> Vec<Pose
             }
         }
         match lo_shot {
-            Some((tail, c)) if c < prefix[lo] - prefix[i] - 1e-9 => out.extend(tail),
-            _ => out.extend_from_slice(&q[i + 1..=lo]),
+            Some((tail, c)) if c < prefix[lo] - prefix[i] - 1e-9 => out.push(Piece { poses: tail, shortcut: true }),
+            _ => out.extend(q[i + 1..=lo].iter().map(|p| Piece { poses: vec![*p], shortcut: false })),
         }
         i = lo;
     }
@@ -334,8 +427,8 @@ mod tests {
         #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
 
         /// On random cluttered rooms, smoothed paths pass the independent checker and are
-        /// never longer than the searched ones (forward, with reverse driving, and with a
-        /// clearance preference, whose cost never rises either).
+        /// never longer than the searched ones (forward and with reverse driving); with a
+        /// clearance preference their cost (length plus penalty) never rises.
         #[test]
         fn smoothed_paths_pass_the_checker_and_are_never_longer(seed in 0u64..10_000, boxes in 0usize..30, mode in 0u8..3) {
             let (g, s, t) = cluttered(seed, boxes);
@@ -350,8 +443,11 @@ mod tests {
             let out = smooth_path(&raw.path, raw.directions.as_deref(), &sp, &SmoothParams::default(), &Budget::unlimited());
             check_path_with_directions(&g, &out.path, out.directions.as_deref(), &contract(&pb, 0.1))
                 .map_err(|e| TestCaseError::fail(format!("checker: {e}")))?;
-            prop_assert!(path_length(&out.path) <= path_length(&raw.path) + 1e-9);
-            prop_assert!(sp.cost(&out.path) <= sp.cost(&raw.path) + 1e-9);
+            // Never costlier; without a clearance preference the cost is the length.
+            prop_assert!(sp.cost(&out.path) <= sp.cost(&raw.path) + 1e-9, "mode {}", mode);
+            if clearance.is_none() {
+                prop_assert!(path_length(&out.path) <= path_length(&raw.path) + 1e-9, "mode {}", mode);
+            }
             prop_assert_eq!(env.first_blocked_segment(&out.path, 0.3), None);
             prop_assert_eq!(out.directions.as_ref().map(Vec::len), raw.directions.as_ref().map(|_| out.path.len()));
         }
