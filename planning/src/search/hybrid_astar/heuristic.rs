@@ -30,13 +30,26 @@ const OCTILE_OVER_EUCLID: f64 = 1.082_392_200_292_394;
 /// where it starts, so each of the six words is cleaned first (a turn within 1e-6 rad of
 /// `2*pi` loses the circle; the end pose moves by at most `1e-6 * rho`) and the shortest
 /// cleaned word is returned. `None` if no word exists.
+///
+/// The crate also refuses a turn-straight-turn word whose straight part is zero when
+/// rounding makes its squared length slightly negative (a pose exactly on one arc, or on
+/// two tangent arcs, to the goal: every pose of a smoothed path's last curve). Such a
+/// word is computed again toward the goal moved `1e-6 * rho` forward along its heading,
+/// which gives the straight part that length; the curve then ends within `1e-6 * rho` of
+/// the goal, inside the `1e-5 m` the shots snap to it.
 pub fn dubins_path(from: &Pose, to: &Pose, rho: f64) -> Option<DubinsPath> {
     let q0 = PosRot::from_floats(from.x, from.y, from.theta);
     let q1 = PosRot::from_floats(to.x, to.y, to.theta);
     let words = Intermediate::new(q0, q1, rho);
+    let eps = 1e-6 * rho;
+    let nudged = Intermediate::new(q0, PosRot::from_floats(to.x + eps * to.theta.cos(), to.y + eps * to.theta.sin(), to.theta), rho);
     let mut best: Option<(f64, DubinsPath)> = None;
     for path_type in PathType::ALL {
-        let Ok(mut param) = words.word(path_type) else { continue };
+        let word = words.word(path_type).or_else(|e| match path_type {
+            PathType::LSL | PathType::RSR | PathType::LSR | PathType::RSL => nudged.word(path_type),
+            _ => Err(e),
+        });
+        let Ok(mut param) = word else { continue };
         for (p, ty) in param.iter_mut().zip(path_type.to_segment_types()) {
             if ty != SegmentType::S && *p > std::f64::consts::TAU - 1e-6 {
                 *p = (*p - std::f64::consts::TAU).max(0.0);
@@ -275,6 +288,28 @@ mod tests {
         assert!((h.raw_distance(3.05, 3.05).unwrap() - 1.4).abs() < 1e-6);
         assert!((h.raw_distance(0.85, 1.55).unwrap() - (0.5 * 1.4 + 0.7)).abs() < 1e-6);
         assert_eq!(h.settled(), 50 * 50);
+    }
+
+    #[test]
+    fn poses_on_one_arc_or_two_tangent_arcs_to_the_goal_get_that_length() {
+        // Seen on a smoothed path: the crate refused RSR (squared straight length -1e-16).
+        let a = Pose::new(46.40221463061622, 36.66651583754022, 1.5042313430455536);
+        let goal = crate::geom::drive_arc(&a, -1.0, 1.5042313430455536);
+        assert!((dubins_distance(&a, &goal, 1.0) - 1.5042313430455536).abs() < 1e-5);
+        let mut rng_like = 0.37f64;
+        for _ in 0..500 {
+            rng_like = (rng_like * 9301.0 + 0.4929).fract();
+            let (t1, t2) = (0.05 + 2.5 * rng_like, 0.05 + 2.5 * (1.0 - rng_like));
+            let start = Pose::new(3.0 * rng_like, -2.0 * rng_like, 6.0 * rng_like - 3.0);
+            for (k1, k2) in [(1.0, -1.0), (-1.0, 1.0), (1.0, 1.0), (-1.0, -1.0)] {
+                let mid = crate::geom::drive_arc(&start, k1, t1);
+                let end = crate::geom::drive_arc(&mid, k2, t2);
+                // Two tangent arcs, no straight: never longer than that.
+                let d = dubins_distance(&start, &end, 1.0);
+                assert!(d <= t1 + t2 + 1e-5, "{d} > {} for {start:?} -> {end:?}", t1 + t2);
+                assert!(dubins_distance(&mid, &end, 1.0) <= t2 + 1e-5);
+            }
+        }
     }
 
     #[test]
