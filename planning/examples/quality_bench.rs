@@ -16,7 +16,7 @@ use nomopp_planning::grid::generate::{maze, warehouse, World};
 use nomopp_planning::grid::OccupancyGrid;
 use nomopp_planning::path_check::{check_path_with_directions, PathContract};
 use nomopp_planning::search::hybrid_astar::clearance::min_clearance;
-use nomopp_planning::search::hybrid_astar::{ClearanceCost, HybridAstar, HybridAstarParams};
+use nomopp_planning::search::hybrid_astar::{ClearanceCost, HybridAstar, HybridAstarParams, SmoothParams};
 use nomopp_planning::search::{Budget, Planner, Problem, RobotModel};
 use nomopp_planning::Env;
 use rand::{Rng, SeedableRng};
@@ -87,6 +87,7 @@ fn configs(sweep: bool) -> Vec<Config> {
         Config { name: "default", params: d.clone() },
         Config { name: "unsmoothed", params: HybridAstarParams { smooth: None, ..d.clone() } },
         Config { name: "clearance_w1_b0.5", params: HybridAstarParams { clearance: Some(ClearanceCost { weight: 1.0, band_m: 0.5 }), ..d.clone() } },
+        Config { name: "no_refine", params: HybridAstarParams { smooth: Some(SmoothParams { refine: false, ..SmoothParams::default() }), ..d.clone() } },
     ];
     if sweep {
         v.extend([
@@ -123,13 +124,22 @@ fn measure(config: &Config, world: &World, env: &Env, reps: usize) -> Value {
     let planner = HybridAstar::new(config.params.clone());
     let pb = Problem { start: world.start, goal: world.goal, robot: ROBOT };
     let mut times = Vec::new();
+    let mut smooth_times = Vec::new();
     let mut last = None;
     for _ in 0..reps.max(1) {
+        // What `plan` does, timed in two parts: the search, then the smoother.
+        let budget = Budget::with_time_limit(30.0);
         let t0 = Instant::now();
-        let r = planner.plan(&pb, env, &Budget::with_time_limit(30.0));
-        times.push(t0.elapsed().as_secs_f64());
+        let r = planner.search(&pb, env, &budget).map(|o| o.solution);
+        let t1 = Instant::now();
+        let r = r.map(|sol| planner.smooth_solution(sol, &pb, env, &budget));
+        let t2 = Instant::now();
+        times.push((t2 - t0).as_secs_f64());
+        smooth_times.push((t2 - t1).as_secs_f64());
         last = Some(r);
     }
+    let time_min_s = times.iter().copied().fold(f64::INFINITY, f64::min);
+    let smooth_median_s = median(&mut smooth_times);
     let time_median_s = median(&mut times);
     match last.expect("at least one run") {
         Ok(sol) => {
@@ -139,6 +149,8 @@ fn measure(config: &Config, world: &World, env: &Env, reps: usize) -> Value {
                 "ok": true,
                 "length_m": sol.length_m,
                 "time_median_s": time_median_s,
+                "time_min_s": time_min_s,
+                "smooth_median_s": smooth_median_s,
                 "expansions": sol.expansions,
                 "min_clearance_m": min_clearance(env, &sol.path, 5.0),
                 "checker": check.err().unwrap_or_else(|| "ok".into()),
@@ -211,11 +223,13 @@ fn main() -> std::io::Result<()> {
             for c in &configs {
                 let r = measure(c, &world, &env, reps);
                 eprintln!(
-                    "{name:14} {:24} ok={} length={:.2} m time={:.2} ms min_clearance={:.3} m checker={}",
+                    "{name:14} {:24} ok={} length={:.2} m time={:.2} ms (min {:.2}, smoothing {:.2}) min_clearance={:.3} m checker={}",
                     c.name,
                     r["ok"],
                     r["length_m"].as_f64().unwrap_or(f64::NAN),
                     1e3 * r["time_median_s"].as_f64().unwrap_or(f64::NAN),
+                    1e3 * r["time_min_s"].as_f64().unwrap_or(f64::NAN),
+                    1e3 * r["smooth_median_s"].as_f64().unwrap_or(f64::NAN),
                     r["min_clearance_m"].as_f64().unwrap_or(f64::NAN),
                     r["checker"].as_str().unwrap_or("-"),
                 );
@@ -244,12 +258,14 @@ fn main() -> std::io::Result<()> {
     }
     // Summary per configuration.
     let mut summary = serde_json::Map::new();
-    println!("\n{:24} | {:>6} | {:>10} | {:>9} | {:>9} | {:>22} | checker", "config", "solved", "mean len", "vs dflt", "med ms", "min clearance min/med");
+    println!("\n{:24} | {:>6} | {:>10} | {:>9} | {:>9} | {:>9} | {:>9} | {:>22} | checker", "config", "solved", "mean len", "vs dflt", "med ms", "min ms", "smooth ms", "min clearance min/med");
     let dflt: Vec<f64> = rows.iter().map(|r| r["default"]["length_m"].as_f64().unwrap_or(f64::NAN)).collect();
     for c in &configs {
         let lens: Vec<f64> = rows.iter().filter_map(|r| r[c.name]["length_m"].as_f64()).collect();
         let ratio: Vec<f64> = rows.iter().zip(&dflt).filter_map(|(r, d)| r[c.name]["length_m"].as_f64().map(|l| l / d)).collect();
         let mut times: Vec<f64> = rows.iter().filter_map(|r| r[c.name]["time_median_s"].as_f64()).collect();
+        let mut mins: Vec<f64> = rows.iter().filter_map(|r| r[c.name]["time_min_s"].as_f64()).collect();
+        let mut smooth: Vec<f64> = rows.iter().filter_map(|r| r[c.name]["smooth_median_s"].as_f64()).collect();
         let mut clear: Vec<f64> = rows.iter().filter_map(|r| r[c.name]["min_clearance_m"].as_f64()).collect();
         let bad = rows.iter().filter(|r| r[c.name]["ok"] == json!(true) && r[c.name]["checker"] != json!("ok")).count();
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
@@ -260,18 +276,22 @@ fn main() -> std::io::Result<()> {
             "length_mean_m": mean(&lens),
             "length_over_default_mean": mean(&ratio),
             "time_median_of_medians_s": median(&mut times),
+            "time_median_of_mins_s": median(&mut mins),
+            "smooth_median_of_medians_s": median(&mut smooth),
             "min_clearance_min_m": cmin,
             "min_clearance_median_m": median(&mut clear),
             "checker_failures": bad,
         });
         println!(
-            "{:24} | {:>3}/{:<2} | {:>8.2} m | {:>9.4} | {:>9.2} | {:>10.3} / {:>9.3} | {} failed",
+            "{:24} | {:>3}/{:<2} | {:>8.2} m | {:>9.4} | {:>9.2} | {:>9.2} | {:>9.2} | {:>10.3} / {:>9.3} | {} failed",
             c.name,
             lens.len(),
             rows.len(),
             s["length_mean_m"].as_f64().unwrap_or(f64::NAN),
             s["length_over_default_mean"].as_f64().unwrap_or(f64::NAN),
             1e3 * s["time_median_of_medians_s"].as_f64().unwrap_or(f64::NAN),
+            1e3 * s["time_median_of_mins_s"].as_f64().unwrap_or(f64::NAN),
+            1e3 * s["smooth_median_of_medians_s"].as_f64().unwrap_or(f64::NAN),
             cmin,
             s["min_clearance_median_m"].as_f64().unwrap_or(f64::NAN),
             bad

@@ -16,8 +16,8 @@
 //! `2 * resolution` long, each passing [`Env::segment_free`] for the disc, and counts only if
 //! it costs no more than the poses it replaces. It is then taken when strictly cheaper
 //! (else the original poses are kept) and `j` becomes the next anchor. Each anchor that
-//! joins a shortcut is then moved (sideways, along its heading, or turned; steps halving from
-//! 0.4 m to 0.05 m) while the two curves through it get cheaper and stay free: the lattice
+//! joins a shortcut is then moved (sideways, along its heading, or turned; steps 0.4, 0.2
+//! and 0.1 m, at most 4 rounds each) while the two curves through it get cheaper and stay free: the lattice
 //! put it where the search happened to pass, not where the shortest curve would. Passes repeat on the
 //! result until one gains less than [`SmoothParams::min_gain_m`] or [`SmoothParams::passes`]
 //! are done. The cost of a polyline is its length, plus the clearance penalty of
@@ -30,6 +30,7 @@
 //! of the path is kept as it was (still a complete, checked path).
 use super::analytic::{dubins_shot, ShotSpec};
 use super::clearance::ClearanceCost;
+use super::heuristic::dubins_distance;
 use crate::collision::Env;
 use crate::geom::{distance, wrap_angle, Pose};
 use crate::search::{Budget, Direction};
@@ -79,6 +80,11 @@ impl SmoothSpec<'_> {
             .sum()
     }
 }
+
+/// Chord polylines of an arc are at most this share shorter than the arc (pieces of at most
+/// 0.2 rad of turn at the radius: `1 - sin(0.1)/0.1 < 1.7e-3`), so a curve whose arc length
+/// times `1 - CHORD_SHORTFALL` is not below a cost cannot be cheaper, and is not walked.
+const CHORD_SHORTFALL: f64 = 2e-3;
 
 /// A smoothed path: poses and, if any segment is driven backward, one direction per pose.
 #[derive(Debug, Clone, PartialEq)]
@@ -186,15 +192,16 @@ fn shortcut_pass(q: &[Pose], spec: &SmoothSpec<'_>, params: &SmoothParams, budge
 }
 
 /// Moves each anchor that joins a shortcut to its neighbours (sideways, along, turned) while
-/// the two curves through it get cheaper and stay free: coordinate descent with steps
-/// halving from 0.4 m / 0.2 rad down to 0.05 m / 0.025 rad.
+/// the two curves through it get cheaper and stay free: coordinate descent with steps of
+/// 0.4, 0.2 and 0.1 m (half that in radians), at most 4 rounds over the anchors per step.
+/// A move is walked (collision-checked) only if the two arcs' lengths could beat the cost.
 fn refine(start: Pose, pieces: &mut [Piece], spec: &SmoothSpec<'_>, budget: &Budget) {
     let n = pieces.len();
     if n < 2 {
         return;
     }
     let mut step_m = 0.4;
-    while step_m >= 0.05 - 1e-12 {
+    while step_m >= 0.1 - 1e-12 {
         let step_rad = 0.5 * step_m;
         let mut rounds = 0;
         loop {
@@ -218,8 +225,13 @@ fn refine(start: Pose, pieces: &mut [Piece], spec: &SmoothSpec<'_>, budget: &Bud
                     (0.0, 0.0, step_rad),
                     (0.0, 0.0, -step_rad),
                 ];
+                let rho = spec.shot.turning_radius_m;
                 for (dx, dy, dt) in moves {
                     let m = Pose::new(a.x + dx, a.y + dy, wrap_angle(a.theta + dt));
+                    let arcs = dubins_distance(&from, &m, rho) + dubins_distance(&m, &to, rho);
+                    if arcs * (1.0 - CHORD_SHORTFALL) >= old {
+                        continue;
+                    }
                     let Some(first) = dubins_shot(spec.env, &from, &m, &spec.shot) else { continue };
                     let c1 = spec.cost(&[&[from][..], &first[..]].concat());
                     if c1 >= old {
@@ -236,7 +248,7 @@ fn refine(start: Pose, pieces: &mut [Piece], spec: &SmoothSpec<'_>, budget: &Bud
                 }
             }
             rounds += 1;
-            if !improved || rounds >= 8 {
+            if !improved || rounds >= 4 {
                 break;
             }
         }
@@ -260,7 +272,11 @@ fn shortcut_pieces(q: &[Pose], spec: &SmoothSpec<'_>, budget: &Budget) -> Vec<Pi
             break;
         }
         // `try_to(j)`: the shortcut from i to j if free and no costlier than q[i..=j].
+        let rho = spec.shot.turning_radius_m;
         let try_to = |j: usize| -> Option<(Vec<Pose>, f64)> {
+            if dubins_distance(&q[i], &q[j], rho) * (1.0 - CHORD_SHORTFALL) > prefix[j] - prefix[i] + 1e-9 {
+                return None;
+            }
             let tail = dubins_shot(spec.env, &q[i], &q[j], &spec.shot)?;
             let mut c = spec.cost(&[q[i], tail[0]]);
             c += spec.cost(&tail);
