@@ -1,6 +1,6 @@
 //! Hybrid-A* on the generated maze and warehouse worlds (robot radius 0.3 m, turning radius
-//! 1 m), with the default heuristic (Dubins and 2-D obstacle distance) and with the paper's
-//! Euclidean one.
+//! 1 m), with the default heuristic (Dubins and 2-D obstacle distance), the same without the
+//! path smoother (the lattice path as searched), and with the paper's Euclidean heuristic.
 //!
 //! First a table goes to stderr: per world and heuristic, the median planning time over
 //! repeated runs, the expansions, the path length and its ratio to grid A*'s length on the
@@ -47,6 +47,7 @@ fn cases() -> Vec<Case> {
 fn planners() -> Vec<(&'static str, HybridAstar)> {
     vec![
         ("dubins+obstacle", HybridAstar::default()),
+        ("dubins+obstacle, unsmoothed", HybridAstar::new(HybridAstarParams { smooth: None, ..Default::default() })),
         (
             "euclidean",
             HybridAstar::new(HybridAstarParams { heuristic: Heuristic::Euclidean, max_expansions: 400_000, ..Default::default() }),
