@@ -1,6 +1,8 @@
 //! The planners and what they share: the [`Planner`] trait, the [`Problem`] they solve, the
 //! [`Budget`] they poll and the [`Solution`] they return (after OMPL's `solve(ptc)` and
-//! nav2's typed failures).
+//! nav2's typed failures), the goal and time [`PlanOptions`] every planner honours (goal
+//! tolerance, goal heading mode, best-effort partial paths), and the mapping of a whole
+//! request to a planner ([`planner_for_request`]).
 //!
 //! Each planner lives in its own module: [`astar`] (8-connected grid A*), [`hybrid_astar`]
 //! (the paper's global planner), [`rrt`] (RRT and RRT\* baselines). All use [`crate::collision::Env`] for every check, so all

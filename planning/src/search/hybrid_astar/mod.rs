@@ -12,6 +12,9 @@
 //!   that also proves "no path" early.
 //! - [`analytic`]: the collision-checked Dubins (or Reeds-Shepp) shot to the goal.
 //! - [`reeds_shepp`]: shortest forward-and-backward curves.
+//! - [`smooth`]: the smoother [`Planner::plan_with`] runs on the found path (Dubins
+//!   shortcuts per same-direction stretch; on by default, [`HybridAstarParams::smooth`]).
+//! - [`clearance`]: the optional extra cost near obstacles ([`HybridAstarParams::clearance`]).
 //!
 //! # Cost
 //! `f = g + w * h` with `g` the sum over primitives of `length * (1 + non_straight_penalty
@@ -26,7 +29,9 @@
 //!
 //! # Budget and failures
 //! The budget is polled once after the 2-D search and then every `budget_check_interval`
-//! expansions (`Timeout` with the expansions done). `NoPath` comes from the 2-D search
+//! expansions (`Timeout` with the expansions done; under [`PlanOptions::best_effort`] the
+//! path to the expanded node with the least heuristic instead, flagged partial). The
+//! smoother polls the same budget and keeps the searched path where it runs out. `NoPath` comes from the 2-D search
 //! (start not connected to the goal for the disc: no 3-D expansion at all), from the
 //! `max_expansions` cap, or from an empty open list.
 //!
