@@ -292,7 +292,8 @@ mod tests {
 
     #[test]
     fn poses_on_one_arc_or_two_tangent_arcs_to_the_goal_get_that_length() {
-        // Seen on a smoothed path: the crate refused RSR (squared straight length -1e-16).
+        // A pose on the last arc of a smoothed path: the crate refuses RSR (squared straight
+        // length -1e-16).
         let a = Pose::new(46.40221463061622, 36.66651583754022, 1.5042313430455536);
         let goal = crate::geom::drive_arc(&a, -1.0, 1.5042313430455536);
         assert!((dubins_distance(&a, &goal, 1.0) - 1.5042313430455536).abs() < 1e-5);
