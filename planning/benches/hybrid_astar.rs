@@ -46,8 +46,8 @@ fn cases() -> Vec<Case> {
 
 fn planners() -> Vec<(&'static str, HybridAstar)> {
     vec![
-        ("dubins+obstacle", HybridAstar::default()),
-        ("dubins+obstacle, unsmoothed", HybridAstar::new(HybridAstarParams { smooth: None, ..Default::default() })),
+        ("dubins+obstacle", HybridAstar::smoothed()),
+        ("dubins+obstacle, unsmoothed", HybridAstar::default()),
         (
             "euclidean",
             HybridAstar::new(HybridAstarParams { heuristic: Heuristic::Euclidean, max_expansions: 400_000, ..Default::default() }),

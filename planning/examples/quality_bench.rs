@@ -82,7 +82,7 @@ struct Config {
 }
 
 fn configs(sweep: bool) -> Vec<Config> {
-    let d = HybridAstarParams::default();
+    let d = HybridAstarParams { smooth: Some(SmoothParams::default()), ..HybridAstarParams::default() };
     let mut v = vec![
         Config { name: "default", params: d.clone() },
         Config { name: "unsmoothed", params: HybridAstarParams { smooth: None, ..d.clone() } },

@@ -213,7 +213,11 @@ pub fn planner_with(kind: PlannerKind, reverse: Option<&ReverseMotion>) -> Resul
     match reverse.filter(|r| r.enabled) {
         None => planner_for(kind),
         Some(r) if kind == PlannerKind::HybridAstar => {
-            let params = hybrid_astar::HybridAstarParams { reverse: r.into(), ..Default::default() };
+            let params = hybrid_astar::HybridAstarParams {
+                reverse: r.into(),
+                smooth: Some(hybrid_astar::SmoothParams::default()),
+                ..Default::default()
+            };
             Ok(Box::new(hybrid_astar::HybridAstar::new(params)))
         }
         Some(_) => Err(PlanError::Invalid(format!("reverse driving is only planned by hybrid_astar, not {kind}"))),
@@ -243,14 +247,15 @@ pub fn planner_for_request(ext: &nomopp_proto::msg::PlanRequestExt) -> Result<Bo
     Ok(Box::new(hybrid_astar::HybridAstar::new(params)))
 }
 
-/// The planner for a wire name, with default parameters.
+/// The planner for a wire name, with the parameters a request without extensions gets
+/// (`hybrid_astar` smoothed).
 ///
 /// # Errors
 /// None today; kept fallible for planners a build may leave out.
 pub fn planner_for(kind: PlannerKind) -> Result<Box<dyn Planner>, PlanError> {
     match kind {
         PlannerKind::Astar => Ok(Box::new(astar::GridAstar::default())),
-        PlannerKind::HybridAstar => Ok(Box::new(hybrid_astar::HybridAstar::default())),
+        PlannerKind::HybridAstar => Ok(Box::new(hybrid_astar::HybridAstar::smoothed())),
         PlannerKind::Rrt => Ok(Box::new(rrt::Rrt::default())),
         PlannerKind::RrtStar => Ok(Box::new(rrt::RrtStar::default())),
     }

@@ -13,7 +13,7 @@
 //! - [`analytic`]: the collision-checked Dubins (or Reeds-Shepp) shot to the goal.
 //! - [`reeds_shepp`]: shortest forward-and-backward curves.
 //! - [`smooth`]: the smoother [`Planner::plan_with`] runs on the found path (Dubins
-//!   shortcuts per same-direction stretch; on by default, [`HybridAstarParams::smooth`]).
+//!   shortcuts per same-direction stretch; on for requests, [`HybridAstarParams::smooth`]).
 //! - [`clearance`]: the optional extra cost near obstacles ([`HybridAstarParams::clearance`]).
 //!
 //! # Cost
@@ -142,7 +142,11 @@ pub struct HybridAstarParams {
     /// Reverse driving. Default off.
     pub reverse: ReverseParams,
     /// The smoother run on the found path by [`Planner::plan_with`] ([`smooth`]); `None`
-    /// returns the lattice path as searched. Default on.
+    /// returns the lattice path as searched. Default `None` in these parameters, which local
+    /// replanning's window repairs use (they want the lattice path within a 3 ms budget);
+    /// the planner for a request or a wire name ([`crate::search::planner_for_request`],
+    /// [`crate::search::planner_for`], [`HybridAstar::smoothed`]) smooths unless the
+    /// request says `"smooth": false`.
     pub smooth: Option<SmoothParams>,
     /// Extra cost near obstacles ([`clearance`]). Default none.
     pub clearance: Option<ClearanceCost>,
@@ -164,7 +168,7 @@ impl Default for HybridAstarParams {
             obstacle_grid_factor: 2,
             budget_check_interval: 256,
             reverse: ReverseParams::default(),
-            smooth: Some(SmoothParams::default()),
+            smooth: None,
             clearance: None,
         }
     }
@@ -208,6 +212,11 @@ impl HybridAstar {
     /// A planner with these parameters.
     pub fn new(params: HybridAstarParams) -> Self {
         HybridAstar { params }
+    }
+
+    /// The default planner with the default smoother: what a request gets.
+    pub fn smoothed() -> Self {
+        HybridAstar::new(HybridAstarParams { smooth: Some(SmoothParams::default()), ..Default::default() })
     }
 
     fn validate(&self) -> Result<(), PlanError> {

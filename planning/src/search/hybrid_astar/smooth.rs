@@ -401,7 +401,7 @@ mod tests {
         let env = Env::new(Arc::new(g.clone()), false);
         let pb = Problem { start: Pose::new(2.0, 2.0, 0.0), goal: Pose::new(8.0, 2.0, 0.0), robot: ROBOT };
         let raw = HybridAstar::new(HybridAstarParams { smooth: None, ..Default::default() }).plan(&pb, &env, &Budget::unlimited()).unwrap();
-        let sm = HybridAstar::default().plan(&pb, &env, &Budget::unlimited()).unwrap();
+        let sm = HybridAstar::smoothed().plan(&pb, &env, &Budget::unlimited()).unwrap();
         check_path_with_directions(&g, &sm.path, None, &contract(&pb, 0.1)).unwrap();
         assert!(sm.length_m < raw.length_m - 0.05, "{} vs {}", sm.length_m, raw.length_m);
         assert!((sm.length_m - path_length(&sm.path)).abs() < 1e-9);
