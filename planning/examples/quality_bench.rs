@@ -10,7 +10,7 @@
 //! radius 0.3 m, turning radius 1 m.
 //!
 //! Run (no zenoh):
-//! `CARGO_TARGET_DIR=/work/target-quality cargo run --release -p nomopp-planning --example quality_bench -- OUTDIR [--seeds 10,11,12] [--reps 7] [--sweep]`
+//! `cargo run --release -p nomopp-planning --example quality_bench -- OUTDIR [--seeds 10,11,12] [--reps 7] [--sweep]`
 use nomopp_planning::geom::Pose;
 use nomopp_planning::grid::generate::{maze, warehouse, World};
 use nomopp_planning::grid::OccupancyGrid;
