@@ -37,7 +37,7 @@ use crate::scenario::{RobotSpec, Scenario};
 use crate::truth::{clearance, disc_hits_wall, discs_overlap, Contact};
 use crate::vehicle::{Applied, Car, CarParams, Follower, Mode};
 use nomopp_proto::keys;
-use nomopp_proto::msg::{PlanRequest, PlanRequestExt, PlanResponseExt, Pose, Replan, ReverseMotion, RobotState};
+use nomopp_proto::msg::{ClearancePreference, PlanRequest, PlannerKind, PlanRequestExt, PlanResponseExt, Pose, Replan, ReverseMotion, RobotState};
 use nomopp_planning::grid::OccupancyGrid;
 use nomopp_net::MapPublisher;
 use rand::{Rng, SeedableRng};
@@ -235,7 +235,11 @@ impl SimRobot {
     fn request(&self, map_id: &str, opts: &SimOptions) -> PlanRequestExt {
         let replan = self.follower.is_some() || !self.trace.global_path.is_empty();
         let reverse = replan.then_some(ReverseMotion { enabled: true, penalty: None, switch_penalty_m: None });
-        PlanRequestExt { base: self.request_v1(map_id, opts), reverse }
+        // The service's default clearance preference: paths keep off walls where there is
+        // room, so the car's tracking error near a rack is not a contact.
+        let base = self.request_v1(map_id, opts);
+        let clearance = (base.planner == PlannerKind::HybridAstar).then_some(ClearancePreference { weight: None, band_m: None });
+        PlanRequestExt { reverse, clearance, ..PlanRequestExt::v1(base) }
     }
 
     fn request_v1(&self, map_id: &str, opts: &SimOptions) -> PlanRequest {
