@@ -107,8 +107,17 @@ fn run(command: Command) -> Result<ExitCode, Failure> {
             init_logging("info,zenoh=warn");
             let config = args.zenoh.to_config().map_err(|e| Failure::Usage(e.to_string()))?;
             let settings = args.settings().map_err(Failure::Usage)?;
-            let shutdown = nomopp_service::shutdown::signal();
-            runtime()?.block_on(nomopp_service::run(config, settings, shutdown)).map_err(|e| Failure::Run(e.to_string()))?;
+            let deadline = serve::exit_deadline(settings.shutdown_grace);
+            let shutdown = async move {
+                nomopp_service::shutdown::signal().await;
+                serve::exit_watchdog(deadline);
+            };
+            let rt = runtime()?;
+            let result = rt.block_on(nomopp_service::run(config, settings, shutdown));
+            // A planning thread abandoned at shutdown must not hold the process: dropping
+            // the runtime would wait for it, this waits 1 s and leaves it to the exit.
+            rt.shutdown_timeout(std::time::Duration::from_secs(1));
+            result.map_err(|e| Failure::Run(e.to_string()))?;
             Ok(ExitCode::SUCCESS)
         }
     }

@@ -1,5 +1,6 @@
 //! `planner-service serve`: its flags ([`ServeArgs`], each also read from a `NOMOPP_*`
-//! environment variable) and their translation into the service's [`Settings`].
+//! environment variable) and their translation into the service's [`Settings`], and the
+//! watchdog that bounds how long a shutdown may take ([`exit_watchdog`]).
 use clap::Args;
 use nomopp_net::CommonArgs;
 use nomopp_proto::keys;
@@ -90,6 +91,29 @@ pub struct ServeArgs {
     /// Serve only these map ids (comma-separated; sharding, see the module docs) [default: every map].
     #[arg(long, env = "NOMOPP_MAPS", value_delimiter = ',')]
     pub maps: Vec<String>,
+}
+
+/// How long `serve` may take to stop after Ctrl-C / SIGTERM before [`exit_watchdog`] ends
+/// the process: the grace period, the pool's cancel and abandon waits
+/// (`nomopp_service::workers::CANCEL_WAIT` each), and 10 s for the subscriptions, the
+/// tracker and the session to close.
+pub fn exit_deadline(grace: Duration) -> Duration {
+    grace + 2 * nomopp_service::workers::CANCEL_WAIT + Duration::from_secs(10)
+}
+
+/// Starts a thread that ends the process with exit code 1 (and an `error` log line) if it
+/// is still running `after` from now: the last resort that keeps a stuck shutdown from
+/// holding the process for ever.
+pub fn exit_watchdog(after: Duration) {
+    let spawned = std::thread::Builder::new().name("exit-watchdog".into()).spawn(move || {
+        std::thread::sleep(after);
+        tracing::error!(after_s = after.as_secs_f64(), "shutdown did not finish in time: exiting now");
+        eprintln!("planner-service serve: shutdown did not finish within {after:?}: exiting");
+        std::process::exit(1);
+    });
+    if let Err(e) = spawned {
+        tracing::warn!(error = %e, "cannot start the exit watchdog");
+    }
 }
 
 fn positive(name: &str, v: f64) -> Result<f64, String> {

@@ -112,8 +112,39 @@ pub fn check_pose(name: &str, p: Pose) -> Result<Pose, Error> {
     })
 }
 
-/// Checks a map: positive finite resolution, finite origin, data length matching
-/// `width * height` within [`Limits::max_map_cells`], and values in -1..=100.
+/// Smallest map resolution accepted, metres per cell.
+pub const MIN_RESOLUTION_M: f64 = 1e-3;
+/// Largest map resolution accepted, metres per cell.
+pub const MAX_RESOLUTION_M: f64 = 100.0;
+/// Largest `|x|` or `|y|` of any map corner, metres.
+pub const MAX_COORD_M: f64 = 1e6;
+
+/// Checks a map's geometry: resolution in [[`MIN_RESOLUTION_M`], [`MAX_RESOLUTION_M`]] and
+/// the origin and far corner (`origin + size * resolution`) within [`MAX_COORD_M`] on both
+/// axes. Maps outside these bounds are refused because every planner's cost (cells crossed
+/// by a segment, poses along a curve, recursion of the segment check) grows with
+/// extent / resolution: such numbers would exhaust the stack, memory or any time limit.
+pub fn check_map_geometry(width: u64, height: u64, resolution: f64, origin: (f64, f64)) -> Result<(), Error> {
+    finite("resolution", resolution)?;
+    if !(MIN_RESOLUTION_M..=MAX_RESOLUTION_M).contains(&resolution) {
+        return Err(Error::invalid(format!(
+            "resolution {resolution} m is outside [{MIN_RESOLUTION_M}, {MAX_RESOLUTION_M}]"
+        )));
+    }
+    for (name, o, n) in [("origin.x", origin.0, width), ("origin.y", origin.1, height)] {
+        finite(name, o)?;
+        let far = o + n as f64 * resolution;
+        if o.abs() > MAX_COORD_M || far.abs() > MAX_COORD_M {
+            return Err(Error::invalid(format!(
+                "{name} {o} with {n} cells of {resolution} m reaches {far}: the map must lie within +-{MAX_COORD_M} m"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Checks a map: data length matching `width * height` within [`Limits::max_map_cells`],
+/// the geometry of [`check_map_geometry`], and values in -1..=100.
 pub fn check_map(map: &Map, limits: &Limits) -> Result<(), Error> {
     if map.width == 0 || map.height == 0 {
         return Err(Error::invalid("map width and height must be at least 1"));
@@ -126,8 +157,7 @@ pub fn check_map(map: &Map, limits: &Limits) -> Result<(), Error> {
         )));
     }
     positive("resolution", map.resolution)?;
-    finite("origin.x", map.origin.x)?;
-    finite("origin.y", map.origin.y)?;
+    check_map_geometry(map.width as u64, map.height as u64, map.resolution, (map.origin.x, map.origin.y))?;
     if map.data.len() as u64 != cells {
         return Err(Error::invalid(format!(
             "map data has {} values, width*height is {cells}",
@@ -357,5 +387,29 @@ mod tests {
         assert!(decode_map(badr, &l).unwrap_err().message.contains("resolution"));
         let big = Limits { max_map_cells: 1, ..l };
         assert!(decode_map(ok, &big).unwrap_err().message.contains("cells"));
+    }
+
+    #[test]
+    fn absurd_map_numbers_are_refused() {
+        let l = Limits::default();
+        let map = |res: &str, ox: &str| format!(r#"{{"width":2,"height":1,"resolution":{res},"origin":{{"x":{ox},"y":0}},"data":[0,0]}}"#);
+        for (res, ox, field) in [
+            ("1e300", "0", "resolution"),
+            ("1e-300", "0", "resolution"),
+            ("0.0009", "0", "resolution"),
+            ("100.5", "0", "resolution"),
+            ("1", "1e308", "origin.x"),
+            ("1", "-1000001", "origin.x"),
+            ("100", "999900", "origin.x"),
+        ] {
+            let e = decode_map(map(res, ox).as_bytes(), &l).unwrap_err();
+            assert_eq!(e.code, ErrorCode::InvalidRequest);
+            assert!(e.message.contains(field), "{res} {ox}: {}", e.message);
+        }
+        for (res, ox) in [("0.001", "0"), ("100", "-1000000"), ("1", "999998")] {
+            assert!(decode_map(map(res, ox).as_bytes(), &l).is_ok(), "{res} {ox}");
+        }
+        let tall = r#"{"width":1,"height":3,"resolution":1,"origin":{"x":0,"y":999998},"data":[0,0,0]}"#;
+        assert!(decode_map(tall.as_bytes(), &l).unwrap_err().message.contains("origin.y"));
     }
 }

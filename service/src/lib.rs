@@ -40,8 +40,9 @@
 //!    robots and stale obstacles.
 //! 4. On the stop signal: stop taking queries (queries already received are still served),
 //!    wait for every plan in flight to be answered (after [`Settings::shutdown_grace`] their
-//!    budgets are cancelled and they are answered `timeout`), stop the subscriptions,
-//!    undeclare the token and close the session.
+//!    budgets are cancelled and they are answered `timeout`; a plan still running a second
+//!    later is abandoned, answered `timeout`, and its thread left to the process's exit),
+//!    stop the subscriptions, undeclare the token and close the session.
 #![deny(missing_docs)]
 
 pub mod health;
@@ -216,7 +217,7 @@ async fn serve(
         tracing::warn!(error = %e, "undeclaring the plan queryable failed");
     }
     if !pool.drain(settings.shutdown_grace).await {
-        tracing::error!("plans still running after cancellation: leaving them");
+        tracing::error!("plans abandoned at shutdown (answered timeout); their threads end with the process");
     }
     let _ = stop_tx.send(true);
     for (name, task) in tasks {

@@ -214,6 +214,7 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
         .map_err(|e| match e {
             JobError::Panicked(m) => Error::new(ErrorCode::Internal, format!("planner panicked: {m}")),
             JobError::Closed => Error::new(ErrorCode::Internal, "planning pool closed"),
+            JobError::Abandoned => Error::new(ErrorCode::Timeout, JobError::Abandoned.to_string()),
         })?;
     let sol = result.map_err(|e| e.to_wire())?;
     let max_poses = ctx.world.limits().max_path_poses;

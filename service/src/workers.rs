@@ -11,10 +11,44 @@
 //! Each admitted plan also holds a clone of an `mpsc::Sender<()>` (mini-redis's shutdown
 //! trick): once the pool's own sender is dropped, `recv()` returns `None` exactly when the
 //! last plan in flight has finished.
+//!
+//! Shutdown is bounded ([`Pool::drain`]): after the grace period the plans' budgets are
+//! cancelled; a plan whose thread still has not returned a moment later is abandoned: its
+//! [`Admitted::run`] returns [`JobError::Abandoned`] (answered `timeout`) and the thread is
+//! left to the process's exit instead of holding it.
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
-use tokio::sync::{mpsc, OwnedSemaphorePermit, Semaphore};
+use tokio::sync::{mpsc, Notify, OwnedSemaphorePermit, Semaphore};
+
+/// How long cancelled plans get to return before they are abandoned.
+pub const CANCEL_WAIT: Duration = Duration::from_secs(1);
+
+/// Set once a drain gives up on the plans still running.
+#[derive(Debug, Default)]
+struct Abandon {
+    set: AtomicBool,
+    notify: Notify,
+}
+
+impl Abandon {
+    fn trigger(&self) {
+        self.set.store(true, Ordering::SeqCst);
+        self.notify.notify_waiters();
+    }
+
+    async fn wait(&self) {
+        loop {
+            let notified = self.notify.notified();
+            tokio::pin!(notified);
+            notified.as_mut().enable();
+            if self.set.load(Ordering::SeqCst) {
+                return;
+            }
+            notified.await;
+        }
+    }
+}
 
 /// The pool. See the module docs.
 #[derive(Debug)]
@@ -24,6 +58,7 @@ pub struct Pool {
     admission: Arc<Semaphore>,
     running: Arc<Semaphore>,
     cancel: Arc<AtomicBool>,
+    abandon: Arc<Abandon>,
     done_tx: Option<mpsc::Sender<()>>,
     done_rx: mpsc::Receiver<()>,
 }
@@ -55,6 +90,7 @@ pub struct Admitted {
     _admission: OwnedSemaphorePermit,
     running: Arc<Semaphore>,
     cancel: Arc<AtomicBool>,
+    abandon: Arc<Abandon>,
     _done: mpsc::Sender<()>,
 }
 
@@ -67,6 +103,10 @@ pub enum JobError {
     /// The pool was closed or the runtime is shutting down.
     #[error("worker pool closed")]
     Closed,
+    /// Shutdown gave up waiting: the job was cancelled after the grace period and had not
+    /// returned [`CANCEL_WAIT`] later (its thread is left behind).
+    #[error("abandoned at shutdown: still running after the grace period and its cancellation")]
+    Abandoned,
 }
 
 impl Pool {
@@ -80,6 +120,7 @@ impl Pool {
             admission: Arc::new(Semaphore::new(workers + queue_depth)),
             running: Arc::new(Semaphore::new(workers)),
             cancel: Arc::new(AtomicBool::new(false)),
+            abandon: Arc::new(Abandon::default()),
             done_tx: Some(done_tx),
             done_rx,
         }
@@ -90,7 +131,13 @@ impl Pool {
     pub fn try_admit(&self) -> Option<Admitted> {
         let done = self.done_tx.clone()?;
         let permit = self.admission.clone().try_acquire_owned().ok()?;
-        Some(Admitted { _admission: permit, running: self.running.clone(), cancel: self.cancel.clone(), _done: done })
+        Some(Admitted {
+            _admission: permit,
+            running: self.running.clone(),
+            cancel: self.cancel.clone(),
+            abandon: self.abandon.clone(),
+            _done: done,
+        })
     }
 
     /// Jobs admitted now (running or waiting).
@@ -104,10 +151,13 @@ impl Pool {
     }
 
     /// Stops admitting, waits up to `grace` for every admitted job, then sets the cancel flag
-    /// (planners poll it and stop with `timeout`) and waits up to `grace` again.
+    /// (planners poll it and stop with `timeout`) and waits up to [`CANCEL_WAIT`] more; jobs
+    /// still running then are abandoned (their [`Admitted::run`] returns
+    /// [`JobError::Abandoned`] at once) and their answers get [`CANCEL_WAIT`] to go out. It
+    /// returns within `grace + 2 * CANCEL_WAIT` whatever the jobs do.
     ///
     /// # Returns
-    /// Whether every job finished.
+    /// Whether every job finished by itself (`false`: some were abandoned).
     pub async fn drain(mut self, grace: Duration) -> bool {
         self.done_tx = None;
         if tokio::time::timeout(grace, self.done_rx.recv()).await.is_ok() {
@@ -115,7 +165,13 @@ impl Pool {
         }
         tracing::warn!(grace_s = grace.as_secs_f64(), "plans still running after the grace period: cancelling them");
         self.cancel.store(true, Ordering::Relaxed);
-        tokio::time::timeout(grace, self.done_rx.recv()).await.is_ok()
+        if tokio::time::timeout(CANCEL_WAIT, self.done_rx.recv()).await.is_ok() {
+            return true;
+        }
+        tracing::error!("plans still running after their cancellation: answering them timeout and leaving their threads");
+        self.abandon.trigger();
+        let _ = tokio::time::timeout(CANCEL_WAIT, self.done_rx.recv()).await;
+        false
     }
 }
 
@@ -129,14 +185,21 @@ impl Admitted {
     ///
     /// # Errors
     /// [`JobError::Panicked`] when `job` panics, [`JobError::Closed`] when the runtime is
-    /// going away.
+    /// going away, [`JobError::Abandoned`] when a drain gave up on it.
     pub async fn run<T, F>(&self, job: F) -> Result<T, JobError>
     where
         F: FnOnce() -> T + Send + 'static,
         T: Send + 'static,
     {
-        let _slot = self.running.clone().acquire_owned().await.map_err(|_| JobError::Closed)?;
-        match tokio::task::spawn_blocking(job).await {
+        let _slot = tokio::select! {
+            slot = self.running.clone().acquire_owned() => slot.map_err(|_| JobError::Closed)?,
+            () = self.abandon.wait() => return Err(JobError::Abandoned),
+        };
+        let joined = tokio::select! {
+            joined = tokio::task::spawn_blocking(job) => joined,
+            () = self.abandon.wait() => return Err(JobError::Abandoned),
+        };
+        match joined {
             Ok(v) => Ok(v),
             Err(e) if e.is_panic() => {
                 let p = e.into_panic();
@@ -184,5 +247,26 @@ mod tests {
         assert!(pool.drain(Duration::from_secs(5)).await);
         assert!(t0.elapsed() >= Duration::from_millis(90));
         job.await.unwrap();
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_job_that_ignores_cancellation_is_abandoned_after_the_grace() {
+        let pool = Pool::new(1, 1);
+        let (stuck, queued) = (pool.try_admit().unwrap(), pool.try_admit().unwrap());
+        // A blocking thread that never looks at its cancel flag: it waits for the test's
+        // release at the end (the runtime's drop waits for it).
+        let (release, released) = std::sync::mpsc::channel::<()>();
+        let a = tokio::spawn(async move { stuck.run(move || released.recv()).await.map(|_| ()) });
+        let b = tokio::spawn(async move { queued.run(|| ()).await });
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        let t0 = std::time::Instant::now();
+        let grace = Duration::from_millis(300);
+        assert!(!pool.drain(grace).await, "the stuck job cannot finish");
+        assert!(t0.elapsed() < grace + 2 * CANCEL_WAIT + Duration::from_millis(500), "{:?}", t0.elapsed());
+        for job in [a, b] {
+            let r = tokio::time::timeout(Duration::from_secs(1), job).await.expect("answered at once").unwrap();
+            assert!(matches!(r, Err(JobError::Abandoned)), "{r:?}");
+        }
+        let _ = release.send(());
     }
 }

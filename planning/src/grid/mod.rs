@@ -68,7 +68,9 @@ pub struct OccupancyGrid {
 
 impl OccupancyGrid {
     /// Builds a grid, checking that `data.len() == width*height`, that the resolution is
-    /// positive and finite and that the origin is finite.
+    /// positive and finite, that the origin is finite, and that both lie within the bounds of
+    /// `nomopp_proto::validate::check_map_geometry` (resolution 1 mm to 100 m, every corner
+    /// within 1e6 m): the same bounds as a Map over the network.
     ///
     /// # Errors
     /// [`GridError::Invalid`] naming the inconsistency.
@@ -94,6 +96,8 @@ impl OccupancyGrid {
         if !(origin.0.is_finite() && origin.1.is_finite()) {
             return Err(GridError::Invalid("origin must be finite".into()));
         }
+        nomopp_proto::validate::check_map_geometry(width as u64, height as u64, resolution, origin)
+            .map_err(|e| GridError::Invalid(e.message))?;
         Ok(OccupancyGrid { width, height, resolution, origin_x: origin.0, origin_y: origin.1, data })
     }
 

@@ -198,6 +198,10 @@ pub fn parse_map_yaml(bytes: &[u8], yaml_path: &Path) -> Result<MapYaml, GridErr
     if resolution <= 0.0 {
         return Err(field_err(path, "resolution", format!("must be positive, got {resolution}")));
     }
+    use nomopp_proto::validate::{MAX_COORD_M, MAX_RESOLUTION_M, MIN_RESOLUTION_M};
+    if !(MIN_RESOLUTION_M..=MAX_RESOLUTION_M).contains(&resolution) {
+        return Err(field_err(path, "resolution", format!("{resolution} is outside [{MIN_RESOLUTION_M}, {MAX_RESOLUTION_M}]")));
+    }
 
     let origin_v = need("origin")?;
     let Some(items) = &origin_v.list else {
@@ -209,6 +213,9 @@ pub fn parse_map_yaml(bytes: &[u8], yaml_path: &Path) -> Result<MapYaml, GridErr
     let mut origin = [0.0; 3];
     for (o, s) in origin.iter_mut().zip(items) {
         *o = parse_number(path, "origin", s)?;
+    }
+    if origin[..2].iter().any(|o| o.abs() > MAX_COORD_M) {
+        return Err(field_err(path, "origin", format!("[{}, {}] is beyond +-{MAX_COORD_M} m", origin[0], origin[1])));
     }
     if origin[2] != 0.0 {
         return Err(field_err(path, "origin", format!("yaw {} is not supported: grids are axis-aligned", origin[2])));
@@ -419,6 +426,9 @@ mod tests {
             (GOOD.replace("resolution: 0.05", "resolution: nan"), "resolution"),
             (GOOD.replace("resolution: 0.05", "resolution: inf"), "resolution"),
             (GOOD.replace("resolution: 0.05", "resolution: -1"), "resolution"),
+            (GOOD.replace("resolution: 0.05", "resolution: 1e300"), "resolution"),
+            (GOOD.replace("resolution: 0.05", "resolution: 1e-300"), "resolution"),
+            (GOOD.replace("[-1.5, 2.0, 0.0]", "[1e308, 2, 0]"), "origin"),
             (GOOD.replace("resolution: 0.05\n", ""), "resolution"),
             (GOOD.replace("image: m.pgm\n", ""), "image"),
             (GOOD.replace("[-1.5, 2.0, 0.0]", "[1, 2]"), "origin"),
