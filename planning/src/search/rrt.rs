@@ -22,6 +22,11 @@
 //! cheapest parent among the nodes within `r(n) = min(gamma * (ln n / n)^(1/2), step_m)`,
 //! rewires them through the new node when cheaper, and keeps improving the best path until
 //! its budget (time limit or `max_samples`) runs out. `expansions` counts samples drawn.
+//!
+//! A new node closer than [`SAME_POINT_M`] to a node of the tree is not added (the sample
+//! counts, the tree stays as it was): steering the same node toward the same sample (the
+//! goal, drawn with `goal_bias`) lands on the same point every time, and the k-d tree holds
+//! at most 32 items at one point.
 use super::hybrid_astar::analytic::{dubins_shot, dubins_steer, ShotSpec};
 use super::hybrid_astar::heuristic::dubins_distance as dubins_length;
 use super::{check_endpoints, Budget, Planner, Problem, Solution};
@@ -116,6 +121,9 @@ struct TreeNode {
 }
 
 
+/// Two tree nodes closer than this, metres, are one point: the second is not added.
+pub const SAME_POINT_M: f64 = 1e-9;
+
 struct Grower {
     spec: ShotSpec,
     nodes: Vec<TreeNode>,
@@ -124,6 +132,11 @@ struct Grower {
 }
 
 impl Grower {
+    /// Whether a node of the tree is within [`SAME_POINT_M`] of `(x, y)`.
+    fn has_point(&self, x: f64, y: f64) -> bool {
+        !self.nodes.is_empty() && self.index.nearest_one::<SquaredEuclidean>(&[x, y]).distance <= SAME_POINT_M * SAME_POINT_M
+    }
+
     fn add(&mut self, node: TreeNode) -> usize {
         let id = self.nodes.len();
         self.index.add(&[node.pose.x, node.pose.y], id as u64);
@@ -241,6 +254,9 @@ fn grow(params: &RrtParams, star: bool, problem: &Problem, env: &Env, budget: &B
             let from = g.nodes[from_id].pose;
             let Some(edge) = dubins_steer(env, &from, &target, step_m, &g.spec) else { continue };
             let Some(&end) = edge.last() else { continue };
+            if g.has_point(end.x, end.y) {
+                continue;
+            }
             let cost = g.nodes[from_id].cost + path_length(&[vec![from], edge.clone()].concat());
             let id = g.add(TreeNode { pose: end, parent: Some(from_id), cost, edge });
             if let Some(tail) = dubins_shot(env, &end, &goal, &g.spec) {
@@ -289,6 +305,9 @@ fn grow(params: &RrtParams, star: bool, problem: &Problem, env: &Env, budget: &B
             }
         }
         let Some((cost, parent, edge)) = chosen else { continue };
+        if g.has_point(target.x, target.y) {
+            continue;
+        }
         let id = g.add(TreeNode { pose: target, parent: Some(parent), cost, edge });
         if star {
             for &c in &candidates {
@@ -457,6 +476,26 @@ mod tests {
             star_total += RrtStar { params: sp }.plan(&p, &env, &Budget::unlimited()).unwrap().length_m;
         }
         assert!(star_total < rrt_total, "RRT* {star_total} vs RRT {rrt_total}");
+    }
+
+    #[test]
+    fn the_demo_query_that_steered_onto_one_point_33_times_plans() {
+        // `planner-service plan --map maps/demo.yaml --start 0.5,-1.25,0 --goal 3.5,1.25,0
+        // --planner rrt`: the goal-biased steer from one node ended on the same point over
+        // and over until the k-d tree's leaf overflowed (a panic inside kiddo).
+        let grid = crate::grid::load::load_map(concat!(env!("CARGO_MANIFEST_DIR"), "/../maps/demo.yaml")).unwrap();
+        let env = Env::new(Arc::new(grid), false);
+        let p = Problem { start: Pose::new(0.5, -1.25, 0.0), goal: Pose::new(3.5, 1.25, 0.0), robot: RobotModel::default() };
+        match Rrt::default().plan(&p, &env, &Budget::with_time_limit(10.0)) {
+            Ok(sol) => check_path(env.grid(), &sol.path, &PathContract { max_step_m: 0.5, ..contract(&p) }).unwrap(),
+            Err(e) => assert!(matches!(e, PlanError::NoPath(_) | PlanError::Timeout { .. }), "{e:?}"),
+        }
+        for extension in [Extension::Steer, Extension::CheapestOfK] {
+            for seed in 0..8 {
+                let rrt = Rrt { params: RrtParams { seed, extension, max_samples: 5000, ..RrtParams::default() } };
+                let _ = rrt.plan(&p, &env, &Budget::with_time_limit(5.0));
+            }
+        }
     }
 
     #[test]
