@@ -248,3 +248,37 @@ fn scenario_files_load_with_their_quirks() {
     let e = load_scen(&p).unwrap_err();
     assert!(e.to_string().starts_with(&format!("{}:2:", p.display())), "{e}");
 }
+
+#[test]
+fn files_over_the_limits_are_refused_without_reading_them_whole() {
+    use nomopp_planning::grid::load::{MAX_MAP_FILE_BYTES, MAX_YAML_BYTES};
+    let dir = scratch("limits");
+    // A yaml whose image never ends, and a yaml that never ends itself.
+    let zero = write(&dir, "zero.yaml", YAML.replace("image: m.pgm", "image: /dev/zero").as_bytes());
+    std::os::unix::fs::symlink("/dev/zero", dir.join("endless.yaml")).unwrap();
+    // Sparse files one byte over the limit: refused from their size.
+    let big = |name: &str, len: u64| {
+        let p = dir.join(name);
+        std::fs::File::create(&p).unwrap().set_len(len).unwrap();
+        p
+    };
+    let cases = [
+        zero,
+        dir.join("endless.yaml"),
+        big("big.map", MAX_MAP_FILE_BYTES + 1),
+        big("big.json", MAX_MAP_FILE_BYTES + 1),
+        big("big.yaml", MAX_YAML_BYTES + 1),
+    ];
+    for p in &cases {
+        let t0 = std::time::Instant::now();
+        match load_map(p) {
+            Err(GridError::Invalid(m)) => assert!(m.contains("limit of") && m.contains(p.file_name().unwrap().to_str().unwrap()) || m.contains("/dev/zero"), "{m}"),
+            other => panic!("{p:?}: {other:?}"),
+        }
+        assert!(t0.elapsed() < std::time::Duration::from_secs(10), "{p:?}");
+    }
+    // An image of exactly the limit is read (and then refused for what it holds).
+    let img = big("edge.pgm", MAX_MAP_FILE_BYTES);
+    let y = write(&dir, "edge.yaml", YAML.replace("image: m.pgm", &format!("image: {}", img.display())).as_bytes());
+    assert!(matches!(load_map(&y), Err(GridError::Field { .. })));
+}

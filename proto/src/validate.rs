@@ -27,10 +27,15 @@ pub struct Limits {
     pub max_robots: usize,
 }
 
+impl Limits {
+    /// The default [`Limits::max_payload_bytes`]: 64 MiB.
+    pub const DEFAULT_MAX_PAYLOAD_BYTES: usize = 64 * 1024 * 1024;
+}
+
 impl Default for Limits {
     fn default() -> Self {
         Limits {
-            max_payload_bytes: 64 * 1024 * 1024,
+            max_payload_bytes: Self::DEFAULT_MAX_PAYLOAD_BYTES,
             max_map_cells: 16_000_000,
             max_obstacles_per_map: 4096,
             max_path_poses: 200_000,

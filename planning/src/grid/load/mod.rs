@@ -10,17 +10,57 @@
 //! - [`movingai`]: Moving AI `.map` (`cx` = column, `cy` = row from the file's first row).
 //! - [`scen`]: Moving AI `.scen` scenario rows.
 //! - [`ros_map`]: map_server `.yaml` (a small flat `key: value` reader) and its PGM image.
+//!
+//! # Limits
+//! A loader reads at most [`MAX_MAP_FILE_BYTES`] of a map file or image (the network's
+//! payload limit, `Limits::default().max_payload_bytes`) and [`MAX_YAML_BYTES`] of a ROS
+//! `.yaml`: a longer regular file is refused from its size before it is read, and anything
+//! else (a device such as `/dev/zero`, a pipe) is read through a bound and refused once it
+//! passes it. The cells a file declares are limited as over the network
+//! (`Limits::default().max_map_cells`), and so are its resolution and extent
+//! (`nomopp_proto::validate::check_map_geometry`).
 pub mod json;
 pub mod movingai;
 pub mod ros_map;
 pub mod scen;
 
 use super::{GridError, OccupancyGrid};
+use std::io::Read;
 use std::path::Path;
 
-/// Reads a whole file, naming it in the error.
+/// Most bytes read of a map file (`.map`, `.json`) or a ROS map's image: 64 MiB, the
+/// network's payload limit.
+pub const MAX_MAP_FILE_BYTES: u64 = nomopp_proto::validate::Limits::DEFAULT_MAX_PAYLOAD_BYTES as u64;
+
+/// Most bytes read of a ROS map `.yaml`: 1 MiB (map_server files are a few lines).
+pub const MAX_YAML_BYTES: u64 = 1 << 20;
+
+/// Reads a whole map file of at most [`MAX_MAP_FILE_BYTES`], naming it in the error.
 pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, GridError> {
-    std::fs::read(path).map_err(|source| GridError::Io { path: path.display().to_string(), source })
+    read_file_limited(path, MAX_MAP_FILE_BYTES)
+}
+
+/// Reads a whole file of at most `limit` bytes: a regular file is refused from its size
+/// before any read, anything else is read through a bound of `limit + 1` bytes.
+///
+/// # Errors
+/// [`GridError::Io`] if it cannot be opened or read, [`GridError::Invalid`] (naming the
+/// file and the limit) if it is longer than `limit`.
+pub fn read_file_limited(path: &Path, limit: u64) -> Result<Vec<u8>, GridError> {
+    let name = || path.display().to_string();
+    let io = |source| GridError::Io { path: name(), source };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let meta = file.metadata().map_err(io)?;
+    if meta.is_file() && meta.len() > limit {
+        return Err(GridError::Invalid(format!("{}: {} bytes, over the limit of {limit} bytes for this file", name(), meta.len())));
+    }
+    let hint = if meta.is_file() { meta.len() } else { 0 };
+    let mut bytes = Vec::with_capacity(hint as usize);
+    file.take(limit.saturating_add(1)).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > limit {
+        return Err(GridError::Invalid(format!("{}: more than the limit of {limit} bytes for this file (not a map file?)", name())));
+    }
+    Ok(bytes)
 }
 
 /// Loads a map, choosing the format from the extension: `.map` (Moving AI), `.yaml` / `.yml`

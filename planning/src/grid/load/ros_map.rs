@@ -23,7 +23,7 @@
 //! strings, flow lists `[a, b, c]` and a leading `---`; nested mappings and block lists are
 //! refused with their line (map_server files never use them). NaN or infinite numbers are
 //! refused.
-use super::{movingai::lines, read_file};
+use super::{movingai::lines, read_file, read_file_limited, MAX_YAML_BYTES};
 use crate::grid::{GridError, OccupancyGrid};
 use std::path::{Path, PathBuf};
 
@@ -394,7 +394,7 @@ pub fn grid_from_image(yaml: &MapYaml, img: &GreyImage) -> Result<OccupancyGrid,
 /// [`GridError::Io`] for either file, then as [`parse_map_yaml`], [`parse_pgm`] and
 /// [`grid_from_image`].
 pub fn load_ros_map(yaml_path: &Path) -> Result<OccupancyGrid, GridError> {
-    let yaml = parse_map_yaml(&read_file(yaml_path)?, yaml_path)?;
+    let yaml = parse_map_yaml(&read_file_limited(yaml_path, MAX_YAML_BYTES)?, yaml_path)?;
     let img_bytes = read_file(&yaml.image)?;
     let img = parse_pgm(&img_bytes, &yaml.image.display().to_string())?;
     grid_from_image(&yaml, &img)
