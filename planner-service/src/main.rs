@@ -16,7 +16,9 @@ struct Cli {
 enum Command {
     /// Join a zenoh network and answer plan queries, watching every tracked plan.
     Serve(serve::ServeArgs),
-    /// Plan from files and print one PlanResponse (or Error) JSON per line.
+    /// Plan from files and print one PlanResponse (or Error) JSON per line. Exit 0 when
+    /// every query got a path, 1 when any query failed (its Error line is printed and the
+    /// later queries still run), 2 when the flags, the map or the query file are unusable.
     Plan(plan::PlanArgs),
     /// Run a zenoh router (no storages, no plugins) until Ctrl-C or SIGTERM.
     Router(router::RouterArgs),
@@ -54,6 +56,29 @@ fn init_logging(default: &str) {
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_ansi(std::io::stderr().is_terminal()).init();
 }
 
+/// Flushes the plan output, a closed pipe reported as [`plan::OUTPUT_CLOSED`].
+fn flush(out: &mut impl std::io::Write) -> Result<(), String> {
+    out.flush().map_err(|e| {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            plan::OUTPUT_CLOSED.to_string()
+        } else {
+            format!("cannot write the output: {e}")
+        }
+    })
+}
+
+/// Prints to standard output; a reader that closed the pipe is not an error (`println!`
+/// would panic), other failures are reported on standard error.
+fn say(text: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            eprintln!("planner-service: cannot write the output: {e}");
+        }
+    }
+}
+
 fn runtime() -> Result<tokio::runtime::Runtime, Failure> {
     tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -66,7 +91,15 @@ fn run(command: Command) -> Result<ExitCode, Failure> {
         Command::Plan(args) => {
             let stdout = std::io::stdout();
             let mut out = std::io::BufWriter::new(stdout.lock());
-            plan::run(&args, &mut out).map_err(|e| Failure::Usage(e.to_string()))?;
+            let summary = match plan::run(&args, &mut out).and_then(|s| flush(&mut out).map(|()| s)) {
+                Ok(s) => s,
+                // The reader went away (`| head`): it wanted no more.
+                Err(e) if e == plan::OUTPUT_CLOSED => return Ok(ExitCode::SUCCESS),
+                Err(e) => return Err(Failure::Usage(e)),
+            };
+            if summary.failed > 0 {
+                return Err(Failure::Run(format!("{} of {} queries failed", summary.failed, summary.queries)));
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Router(args) => {
@@ -80,7 +113,7 @@ fn run(command: Command) -> Result<ExitCode, Failure> {
             init_logging("error");
             let probe = args.probe().map_err(Failure::Usage)?;
             let report = runtime()?.block_on(probe.run());
-            println!("{}", serde_json::to_string(&report).unwrap_or_else(|_| "{}".to_string()));
+            say(&format!("{}\n", serde_json::to_string(&report).unwrap_or_else(|_| "{}".to_string())));
             Ok(if report.ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Command::Status(args) => {
@@ -92,9 +125,9 @@ fn run(command: Command) -> Result<ExitCode, Failure> {
             }
             for s in &found {
                 if args.json {
-                    println!("{}", serde_json::to_string(s).unwrap_or_else(|_| "{}".to_string()));
+                    say(&format!("{}\n", serde_json::to_string(s).unwrap_or_else(|_| "{}".to_string())));
                 } else {
-                    print!("{}", status::render(s));
+                    say(&status::render(s));
                 }
             }
             if found.is_empty() {

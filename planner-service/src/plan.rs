@@ -13,7 +13,10 @@
 //! the path, `length`, `planning_time_s`, `expansions`), or, if that query failed, an
 //! `Error` object `{"code": .., "message": ..}`. A later query still runs after a failed
 //! one. The command itself fails (and prints nothing more) only when the map, the requests
-//! file or the scenario file cannot be read, or the flags are inconsistent.
+//! file or the scenario file cannot be read, or the flags are inconsistent. [`run`] returns
+//! how many queries ran and failed: the binary exits 1 when any failed, 0 when all were
+//! answered with a path, 2 when the command itself failed. A reader that closes standard
+//! output early ends the command quietly ([`OUTPUT_CLOSED`]).
 //!
 //! The three query sources:
 //! - `--start X,Y,THETA --goal X,Y,THETA`: one query, metres and radians (write
@@ -49,7 +52,7 @@ use nomopp_planning::search::{planner_with, Budget, Problem, RobotModel};
 use clap::{ArgGroup, Args};
 use nomopp_proto::msg::{PlanResponse, PlanResponseExt, PlannerKind, ReverseMotion, RobotParams};
 use nomopp_proto::validate::{check_plan_request_ext, check_pose, decode_plan_request_ext, Limits};
-use std::io::{BufRead, Write};
+use std::io::{BufRead, Read, Write};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -204,13 +207,54 @@ fn plan_one(world: &mut World, q: &Query, n: usize, map_id: &str) -> Result<Plan
     })
 }
 
-fn emit(out: &mut dyn Write, line: Result<PlanResponseExt, nomopp_proto::Error>) -> Result<(), String> {
-    let text = match line {
-        Ok(resp) => serde_json::to_string(&resp),
-        Err(err) => serde_json::to_string(&err),
+/// The error [`run`] returns when standard output's reader went away (a closed pipe).
+pub const OUTPUT_CLOSED: &str = "standard output closed";
+
+/// Longest line of a `--requests` file, bytes: the network's payload limit.
+pub const MAX_REQUEST_LINE_BYTES: u64 = Limits::DEFAULT_MAX_PAYLOAD_BYTES as u64;
+
+/// The next line of a requests file (line number `n`), without its line end; `None` at the
+/// end. A line over [`MAX_REQUEST_LINE_BYTES`] (a file that never ends, `/dev/zero`) or
+/// not UTF-8 fails the command.
+fn read_request_line<R: BufRead>(reader: &mut R, path: &str, n: usize) -> Result<Option<String>, String> {
+    let mut buf = Vec::new();
+    let got = Read::take(&mut *reader, MAX_REQUEST_LINE_BYTES + 1).read_until(b'\n', &mut buf).map_err(|e| format!("{path}:{n}: {e}"))?;
+    if got == 0 {
+        return Ok(None);
     }
-    .map_err(|e| format!("cannot encode the answer: {e}"))?;
-    writeln!(out, "{text}").map_err(|e| format!("cannot write the output: {e}"))
+    if buf.len() as u64 > MAX_REQUEST_LINE_BYTES {
+        return Err(format!("{path}:{n}: line longer than the limit of {MAX_REQUEST_LINE_BYTES} bytes"));
+    }
+    let text = String::from_utf8(buf).map_err(|_| format!("{path}:{n}: the line is not UTF-8"))?;
+    Ok(Some(text.trim_end_matches(['\n', '\r']).to_string()))
+}
+
+/// How many queries ran and how many of them printed an Error line.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Summary {
+    /// Queries run.
+    pub queries: usize,
+    /// Queries answered with an Error.
+    pub failed: usize,
+}
+
+impl Summary {
+    fn emit(&mut self, out: &mut dyn Write, line: Result<PlanResponseExt, nomopp_proto::Error>) -> Result<(), String> {
+        self.queries += 1;
+        self.failed += line.is_err() as usize;
+        let text = match line {
+            Ok(resp) => serde_json::to_string(&resp),
+            Err(err) => serde_json::to_string(&err),
+        }
+        .map_err(|e| format!("cannot encode the answer: {e}"))?;
+        writeln!(out, "{text}").map_err(|e| {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                OUTPUT_CLOSED.to_string()
+            } else {
+                format!("cannot write the output: {e}")
+            }
+        })
+    }
 }
 
 fn check_flag(name: &str, v: Option<f64>, positive: bool) -> Result<(), String> {
@@ -222,12 +266,15 @@ fn check_flag(name: &str, v: Option<f64>, positive: bool) -> Result<(), String> 
     }
 }
 
-/// Runs the command, writing one JSON object per line to `out`.
+/// Runs the command, writing one JSON object per line to `out`; returns how many queries
+/// ran and failed.
 ///
 /// # Errors
 /// Inconsistent flags, an unreadable or malformed map, requests or scenario file, or a
-/// failed write. A query that fails is not an error of the command: it prints an Error line.
-pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<(), String> {
+/// failed write ([`OUTPUT_CLOSED`] when the reader went away). A query that fails is not
+/// an error of the command: it prints an Error line and counts in [`Summary::failed`].
+pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<Summary, String> {
+    let mut summary = Summary::default();
     let sources = [args.start.is_some() || args.goal.is_some(), args.requests.is_some(), args.scen.is_some()];
     match sources.iter().filter(|s| **s).count() {
         1 => {}
@@ -263,7 +310,8 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<(), String> {
             reverse: args.reverse_motion(),
             length_scale: 1.0,
         };
-        return emit(out, plan_one(&mut world, &q, 1, &map_id));
+        summary.emit(out, plan_one(&mut world, &q, 1, &map_id))?;
+        return Ok(summary);
     }
     if args.start.is_some() || args.goal.is_some() {
         return Err("--start and --goal go together".into());
@@ -271,9 +319,10 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<(), String> {
 
     if let Some(path) = &args.requests {
         let file = std::fs::File::open(path).map_err(|e| format!("{path}: {e}"))?;
+        let mut reader = std::io::BufReader::new(file);
         let mut n = 0;
-        for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
-            let line = line.map_err(|e| format!("{path}:{}: {e}", i + 1))?;
+        for i in 0.. {
+            let Some(line) = read_request_line(&mut reader, path, i + 1)? else { break };
             if line.trim().is_empty() {
                 continue;
             }
@@ -307,9 +356,9 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<(), String> {
                     plan_one(&mut world, &q, n, &map_id)
                 }
             };
-            emit(out, answer)?;
+            summary.emit(out, answer)?;
         }
-        return Ok(());
+        return Ok(summary);
     }
 
     if let Some(path) = &args.scen {
@@ -321,7 +370,7 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<(), String> {
                     "{path}:{}: the row is for a {} x {} map, {} is {w} x {h}",
                     e.line, e.map_width, e.map_height, args.map
                 ));
-                emit(out, Err(err.to_wire()))?;
+                summary.emit(out, Err(err.to_wire()))?;
                 continue;
             }
             let cell = |c: (usize, usize)| {
@@ -338,11 +387,11 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<(), String> {
                 reverse: args.reverse_motion(),
                 length_scale: 1.0 / res,
             };
-            emit(out, plan_one(&mut world, &q, n, &map_id))?;
+            summary.emit(out, plan_one(&mut world, &q, n, &map_id))?;
         }
-        return Ok(());
+        return Ok(summary);
     }
-    Ok(())
+    Ok(summary)
 }
 
 #[cfg(test)]

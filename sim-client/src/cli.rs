@@ -23,7 +23,9 @@ pub struct Cli {
 /// The sub-commands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Run a scenario against a planner service and report.
+    /// Run a scenario against a planner service and report. Exit 0 when every run
+    /// succeeded, 1 when one failed, 130 on Ctrl-C (the report and picture of what ran are
+    /// written first, the report marked "interrupted": true).
     Run(RunArgs),
     /// The paper's comparison (Tables III-IV, Figs. 7-10): NO-MOPP against RRT and RRT*.
     Compare(CompareArgs),
@@ -170,19 +172,82 @@ pub async fn compare(args: CompareArgs) -> anyhow::Result<()> {
         progress: !args.no_progress,
     };
     let result = crate::compare::run(&scenarios, &cfg).await?;
-    print!("{}", result.table());
+    let mut out = Out::default();
+    out.say(&result.table());
     for path in crate::compare::output::write_all(&args.out, &result)? {
-        println!("written: {}", path.display());
+        out.say(&format!("written: {}\n", path.display()));
     }
     Ok(())
 }
 
-/// Runs `sim-client run`; returns whether every run succeeded.
+/// How `sim-client run` ended (its exit code: 0, 1, 130).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunOutcome {
+    /// Every run succeeded.
+    Passed,
+    /// Some run failed.
+    Failed,
+    /// Ctrl-C cut the runs short; the report and picture hold what ran.
+    Interrupted,
+}
+
+impl RunOutcome {
+    /// The process exit code: 0, 1, or 130 (128 + SIGINT, as a shell reports Ctrl-C).
+    pub fn exit_code(self) -> u8 {
+        match self {
+            RunOutcome::Passed => 0,
+            RunOutcome::Failed => 1,
+            RunOutcome::Interrupted => 130,
+        }
+    }
+}
+
+/// Standard output for the command's lines: once the reader has closed the pipe, further
+/// lines are dropped and the command goes on (its files are still written).
+#[derive(Debug, Default)]
+struct Out {
+    closed: bool,
+}
+
+impl Out {
+    fn say(&mut self, text: &str) {
+        if self.closed {
+            return;
+        }
+        match crate::stdout::print(text) {
+            Ok(()) => {}
+            Err(crate::stdout::Closed::Pipe) => self.closed = true,
+            Err(e) => {
+                eprintln!("sim-client: {e}");
+                self.closed = true;
+            }
+        }
+    }
+}
+
+/// Sets `interrupt` on the first Ctrl-C; a second Ctrl-C ends the process at once (130).
+fn interrupt_on_ctrl_c(interrupt: crate::interrupt::Interrupt) {
+    tokio::spawn(async move {
+        if tokio::signal::ctrl_c().await.is_err() {
+            return;
+        }
+        eprintln!("sim-client: interrupted: finishing the report of what ran (Ctrl-C again to quit at once)");
+        interrupt.trigger();
+        if tokio::signal::ctrl_c().await.is_ok() {
+            std::process::exit(130);
+        }
+    });
+}
+
+/// Runs `sim-client run`: whether every run succeeded, or Ctrl-C cut them short (the
+/// report and the picture are written for what ran, the report marked `interrupted`).
 ///
 /// # Errors
 /// Anything that stops the simulator from running (bad scenario, zenoh, no planner).
-pub async fn run(args: RunArgs) -> anyhow::Result<bool> {
+pub async fn run(args: RunArgs) -> anyhow::Result<RunOutcome> {
     let scenario = Arc::new(Scenario::load(&args.scenario)?);
+    let interrupt = crate::interrupt::Interrupt::default();
+    interrupt_on_ctrl_c(interrupt.clone());
     let mut zargs = args.zenoh.clone();
     let embedded = if args.embedded_planner {
         let settings = nomopp_service::Settings {
@@ -217,6 +282,7 @@ pub async fn run(args: RunArgs) -> anyhow::Result<bool> {
             planner_patience: patience,
             plan_time_limit_s: args.plan_time_limit_s,
             plan_margin_m: args.plan_margin_m,
+            interrupt: interrupt.clone(),
             ..SimOptions::default()
         },
         progress: !args.no_progress,
@@ -227,9 +293,13 @@ pub async fn run(args: RunArgs) -> anyhow::Result<bool> {
         p.stop().await;
     }
     let (report, trace) = result?;
-    print!("{}", report.table());
+    let mut out = Out::default();
+    out.say(&report.table());
     for r in report.per_run.iter().filter(|r| !r.success).take(10) {
-        println!("run {} (seed {}) failed: {}", r.run, r.seed, r.failure.as_deref().unwrap_or("?"));
+        out.say(&format!("run {} (seed {}) failed: {}\n", r.run, r.seed, r.failure.as_deref().unwrap_or("?")));
+    }
+    if report.interrupted {
+        out.say(&format!("interrupted after {} run(s)\n", report.per_run.len()));
     }
     if let Some(path) = &args.report {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -237,12 +307,18 @@ pub async fn run(args: RunArgs) -> anyhow::Result<bool> {
         }
         std::fs::write(path, serde_json::to_string_pretty(&report)?)
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        println!("report written to {}", path.display());
+        out.say(&format!("report written to {}\n", path.display()));
     }
-    if let Some(path) = &args.render {
-        let title = format!("{} (run 0, seed {})", scenario.name, args.seed);
+    if let Some(path) = args.render.as_ref().filter(|_| !report.per_run.is_empty()) {
+        let title = format!("{} (run 0, seed {}{})", scenario.name, args.seed, if report.interrupted { ", interrupted" } else { "" });
         render::write(path, &scenario.grid, &trace, &title)?;
-        println!("picture written to {}", path.display());
+        out.say(&format!("picture written to {}\n", path.display()));
     }
-    Ok(report.success_rate >= 1.0)
+    Ok(if report.interrupted {
+        RunOutcome::Interrupted
+    } else if report.success_rate >= 1.0 {
+        RunOutcome::Passed
+    } else {
+        RunOutcome::Failed
+    })
 }

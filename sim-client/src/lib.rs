@@ -18,6 +18,8 @@
 //! - [`render`]: SVG / PNG pictures of a run.
 //! - [`compare`]: the paper's comparison with RRT and RRT\* (Tables III-IV, Figs. 7-10).
 //! - [`embedded`]: the planner service in the same process (`--embedded-planner`).
+//! - [`interrupt`]: the flag that cuts a simulation short (Ctrl-C).
+//! - [`stdout`]: printing that survives a closed pipe.
 //! - [`cli`]: the `sim-client` command line.
 #![deny(missing_docs)]
 
@@ -26,12 +28,14 @@ pub mod cli;
 pub mod compare;
 pub mod embedded;
 pub mod guard;
+pub mod interrupt;
 pub mod net;
 pub mod obstacles;
 pub mod render;
 pub mod report;
 pub mod scenario;
 pub mod sim;
+pub mod stdout;
 pub mod truth;
 pub mod vehicle;
 
@@ -60,8 +64,18 @@ pub struct RunConfig {
 /// # Errors
 /// [`SimError`] when zenoh declarations fail or no planner shows up.
 pub async fn run_scenario(session: zenoh::Session, scenario: Arc<Scenario>, cfg: &RunConfig) -> Result<(Report, RunTrace), SimError> {
+    let interrupt = cfg.sim.interrupt.clone();
+    let robots = scenario.spec.robots.len() as u32;
     let mut sim = Sim::new(session, scenario.clone(), cfg.sim.clone()).await?;
-    sim.wait_for_planner().await?;
+    match sim.wait_for_planner().await {
+        Ok(()) => {}
+        Err(SimError::Interrupted) => {
+            let mut report = Report::new(&scenario.name, robots, cfg.seed, Vec::new());
+            report.interrupted = true;
+            return Ok((report, RunTrace::default()));
+        }
+        Err(e) => return Err(e),
+    }
     let bar = if cfg.progress {
         let b = indicatif::ProgressBar::new(cfg.runs as u64);
         if let Ok(style) = indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} runs, {elapsed} ({eta} left) {msg}") {
@@ -84,7 +98,12 @@ pub async fn run_scenario(session: zenoh::Session, scenario: Arc<Scenario>, cfg:
         per_run.push(rep);
         bar.set_message(format!("{ok} succeeded"));
         bar.inc(1);
+        if interrupt.is_set() {
+            break;
+        }
     }
     bar.finish_and_clear();
-    Ok((Report::new(&scenario.name, scenario.spec.robots.len() as u32, cfg.seed, per_run), first))
+    let mut report = Report::new(&scenario.name, robots, cfg.seed, per_run);
+    report.interrupted = interrupt.is_set();
+    Ok((report, first))
 }

@@ -1,5 +1,7 @@
 //! `sim-client`: flags in, [`sim_client::cli`] out. `run` exits 0 only when every run
-//! succeeded; `compare` exits 0 when it ran (failed iterations are counted, not fatal).
+//! succeeded, 1 when one failed, 130 when Ctrl-C cut it short (after writing the report of
+//! what ran); `compare` exits 0 when it ran (failed iterations are counted, not fatal). A
+//! reader that closes standard output early (`| head`) ends no command with a panic.
 use clap::Parser;
 use sim_client::cli::{Cli, Command};
 use std::process::ExitCode;
@@ -15,10 +17,14 @@ async fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Show { name } => match sim_client::builtin::by_name(&name) {
-            Some(Ok(s)) => {
-                println!("{}", sim_client::builtin::to_json(&s.spec));
-                ExitCode::SUCCESS
-            }
+            Some(Ok(s)) => match sim_client::stdout::print(&format!("{}\n", sim_client::builtin::to_json(&s.spec))) {
+                // A reader that closed the pipe (`| head`) wanted no more: a clean end.
+                Ok(()) | Err(sim_client::stdout::Closed::Pipe) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("sim-client: {e}");
+                    ExitCode::from(1)
+                }
+            },
             Some(Err(e)) => {
                 eprintln!("sim-client: {e}");
                 ExitCode::from(2)
@@ -36,8 +42,7 @@ async fn main() -> ExitCode {
             }
         },
         Command::Run(args) => match sim_client::cli::run(args).await {
-            Ok(true) => ExitCode::SUCCESS,
-            Ok(false) => ExitCode::from(1),
+            Ok(outcome) => ExitCode::from(outcome.exit_code()),
             Err(e) => {
                 eprintln!("sim-client: {e:#}");
                 ExitCode::from(2)

@@ -86,6 +86,9 @@ pub struct RunReport {
     /// Why it failed, if it did.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
+    /// nomopp extension: the run was cut short (Ctrl-C); its figures are those so far.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub interrupted: bool,
     /// Per robot.
     pub robot_outcomes: Vec<RobotOutcome>,
 }
@@ -128,7 +131,18 @@ impl RunReport {
             execution_time_s: mean(robots.iter().filter(|r| r.reached_goal).map(|r| r.execution_time_s)),
             sim_time_s,
             failure,
+            interrupted: false,
             robot_outcomes: robots,
+        }
+    }
+
+    /// Marks a run cut short: not a success, and `interrupted` unless it had already failed
+    /// for another reason (a collision, a planner error).
+    pub fn mark_interrupted(&mut self) {
+        self.interrupted = true;
+        self.success = false;
+        if self.failure.is_none() || self.failure.as_deref() == Some("not every robot reached its goal") {
+            self.failure = Some("interrupted".into());
         }
     }
 }
@@ -164,6 +178,9 @@ pub struct Report {
     pub execution_time_mean_s: f64,
     /// nomopp extension: the seed of run 0 (run i uses seed + i).
     pub seed: u64,
+    /// nomopp extension: the runs were cut short (Ctrl-C): `per_run` holds those that
+    /// started, the last one stopped where it was.
+    pub interrupted: bool,
     /// Per run.
     pub per_run: Vec<RunReport>,
 }
@@ -188,6 +205,7 @@ impl Report {
             waits_mean: mean(per_run.iter().map(|r| r.waits)),
             execution_time_mean_s: mean(per_run.iter().map(|r| r.execution_time_s)),
             seed,
+            interrupted: false,
             per_run,
         }
     }

@@ -69,6 +69,8 @@ pub struct SimOptions {
     /// may graze walls, and a car's arcs bulge up to chord^2 / 8R, 5 mm at 0.2 m chords and
     /// R = 1 m, outside a plan's straight segments). Ground truth uses the true radius.
     pub plan_margin_m: f64,
+    /// Set to end the current run at its next step and start no more (Ctrl-C).
+    pub interrupt: crate::interrupt::Interrupt,
 }
 
 impl Default for SimOptions {
@@ -80,6 +82,7 @@ impl Default for SimOptions {
             stop_retry_s: 3.0,
             plan_time_limit_s: 5.0,
             plan_margin_m: 0.03,
+            interrupt: crate::interrupt::Interrupt::default(),
         }
     }
 }
@@ -98,6 +101,9 @@ pub enum SimError {
         /// How long we waited.
         waited: Duration,
     },
+    /// The [`SimOptions::interrupt`] flag was set while waiting for a planner.
+    #[error("interrupted")]
+    Interrupted,
 }
 
 fn zerr(e: zenoh::Error) -> SimError {
@@ -311,7 +317,11 @@ impl Sim {
         let t0 = Instant::now();
         let deadline = tokio::time::Instant::now() + self.opts.planner_patience;
         while !self.alive.any() {
-            match tokio::time::timeout_at(deadline, self.alive_sub.recv_async()).await {
+            let next = tokio::select! {
+                r = tokio::time::timeout_at(deadline, self.alive_sub.recv_async()) => r,
+                () = self.opts.interrupt.wait() => return Err(SimError::Interrupted),
+            };
+            match next {
                 Ok(Ok(s)) => {
                     self.alive.apply(s.key_expr().as_str(), s.kind() == SampleKind::Put);
                 }
@@ -397,8 +407,16 @@ impl Sim {
             self.spawn_request(i, r, &tx);
         }
         let mut pending = robots.len();
+        let mut interrupted = false;
         while pending > 0 {
-            let Some((i, gen, res)) = rx.recv().await else { break };
+            let next = tokio::select! {
+                r = rx.recv() => r,
+                () = self.opts.interrupt.wait() => {
+                    interrupted = true;
+                    break;
+                }
+            };
+            let Some((i, gen, res)) = next else { break };
             if gen != robots[i].generation {
                 continue;
             }
@@ -427,7 +445,7 @@ impl Sim {
         let mut t = 0.0;
         let mut timed_out = false;
         let mut published: HashSet<usize> = HashSet::new();
-        loop {
+        while !interrupted {
             // Arrivals: liveliness.
             if self.drain_alive() {
                 if self.alive.any() {
@@ -584,6 +602,11 @@ impl Sim {
 
             // Ground truth.
             for a in 0..robots.len() {
+                // A robot whose first plan was refused (start_blocked, ...) never drives: its
+                // failure is that answer, not contacts where the scenario put it.
+                if robots[a].phase == Phase::Failed && robots[a].trace.global_path.is_empty() {
+                    continue;
+                }
                 let (ax, ay, ar) = (robots[a].car.pose.x, robots[a].car.pose.y, robots[a].params.radius_m);
                 let mut now: HashSet<Contact> = HashSet::new();
                 let c = clearance(&grid, ax, ay, ar + 1.0) - ar;
@@ -652,6 +675,10 @@ impl Sim {
                 timed_out = true;
                 break;
             }
+            if self.opts.interrupt.is_set() {
+                interrupted = true;
+                break;
+            }
             // Pacing: sleep until wall_start + t / speedup; always yield.
             if self.opts.speedup > 0.0 {
                 let target = wall0 + Duration::from_secs_f64(t / self.opts.speedup);
@@ -699,7 +726,11 @@ impl Sim {
                 r.outcome
             })
             .collect();
-        (RunReport::from_outcomes(run, seed, t, timed_out, outcomes), trace)
+        let mut report = RunReport::from_outcomes(run, seed, t, timed_out, outcomes);
+        if interrupted {
+            report.mark_interrupted();
+        }
+        (report, trace)
     }
 
     /// The session (to close it).
