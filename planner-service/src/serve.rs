@@ -59,6 +59,11 @@ pub struct ServeArgs {
     /// Map payloads decoded (and their distance fields built) at once.
     #[arg(long, env = "NOMOPP_MAP_BUILDERS", default_value_t = Settings::default().map_builders)]
     pub map_builders: usize,
+    /// glibc malloc arenas the process may use (0: glibc's default of 8 per core). Few
+    /// arenas keep resident memory from growing as planning threads come and go; an
+    /// explicit MALLOC_ARENA_MAX in the environment wins.
+    #[arg(long, env = "NOMOPP_MALLOC_ARENAS", default_value_t = crate::memory::DEFAULT_ARENAS)]
+    pub malloc_arenas: u32,
     /// On shutdown, seconds plans in flight may run on before they are cancelled.
     #[arg(long, env = "NOMOPP_SHUTDOWN_GRACE_S", default_value_t = Settings::default().shutdown_grace.as_secs_f64())]
     pub shutdown_grace_s: f64,
