@@ -1,5 +1,6 @@
 //! `planner-service serve`: its flags ([`ServeArgs`], each also read from a `NOMOPP_*`
-//! environment variable) and their translation into the service's [`Settings`].
+//! environment variable) and their translation into the service's [`Settings`], and the
+//! watchdog that bounds how long a shutdown may take ([`exit_watchdog`]).
 use clap::Args;
 use nomopp_net::CommonArgs;
 use nomopp_proto::keys;
@@ -58,6 +59,11 @@ pub struct ServeArgs {
     /// Map payloads decoded (and their distance fields built) at once.
     #[arg(long, env = "NOMOPP_MAP_BUILDERS", default_value_t = Settings::default().map_builders)]
     pub map_builders: usize,
+    /// glibc malloc arenas the process may use (0: glibc's default of 8 per core). Few
+    /// arenas keep resident memory from growing as planning threads come and go; an
+    /// explicit MALLOC_ARENA_MAX in the environment wins.
+    #[arg(long, env = "NOMOPP_MALLOC_ARENAS", default_value_t = crate::memory::DEFAULT_ARENAS)]
+    pub malloc_arenas: u32,
     /// On shutdown, seconds plans in flight may run on before they are cancelled.
     #[arg(long, env = "NOMOPP_SHUTDOWN_GRACE_S", default_value_t = Settings::default().shutdown_grace.as_secs_f64())]
     pub shutdown_grace_s: f64,
@@ -91,6 +97,29 @@ pub struct ServeArgs {
     /// Serve only these map ids (comma-separated; sharding, see the module docs) [default: every map].
     #[arg(long, env = "NOMOPP_MAPS", value_delimiter = ',')]
     pub maps: Vec<String>,
+}
+
+/// How long `serve` may take to stop after Ctrl-C / SIGTERM before [`exit_watchdog`] ends
+/// the process: the grace period, the pool's cancel and abandon waits
+/// (`nomopp_service::workers::CANCEL_WAIT` each), and 10 s for the subscriptions, the
+/// tracker and the session to close.
+pub fn exit_deadline(grace: Duration) -> Duration {
+    grace + 2 * nomopp_service::workers::CANCEL_WAIT + Duration::from_secs(10)
+}
+
+/// Starts a thread that ends the process with exit code 1 (and an `error` log line) if it
+/// is still running `after` from now: the last resort that keeps a stuck shutdown from
+/// holding the process for ever.
+pub fn exit_watchdog(after: Duration) {
+    let spawned = std::thread::Builder::new().name("exit-watchdog".into()).spawn(move || {
+        std::thread::sleep(after);
+        tracing::error!(after_s = after.as_secs_f64(), "shutdown did not finish in time: exiting now");
+        eprintln!("planner-service serve: shutdown did not finish within {after:?}: exiting");
+        std::process::exit(1);
+    });
+    if let Err(e) = spawned {
+        tracing::warn!(error = %e, "cannot start the exit watchdog");
+    }
 }
 
 fn positive(name: &str, v: f64) -> Result<f64, String> {
