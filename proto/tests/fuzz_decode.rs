@@ -84,6 +84,13 @@ fn mutation() -> impl Strategy<Value = Mutation> {
 fn apply(base: &str, m: &Mutation) -> Vec<u8> {
     let mut b = base.as_bytes().to_vec();
     let n = b.len();
+    if n == 0 {
+        // Mutations compose: an earlier cut may have left nothing to index into.
+        return match m {
+            Mutation::Insert(_, v) => v.clone(),
+            _ => b,
+        };
+    }
     match m {
         Mutation::Flip(i, x) => b[i % n] ^= x | 1,
         Mutation::Cut(i) => b.truncate(i % n),
