@@ -25,6 +25,6 @@ COPY maps/ /usr/share/nomopp/maps/
 USER nomopp
 WORKDIR /var/lib/nomopp
 ENV RUST_LOG=info,zenoh=warn
-# planner-service's zenoh router listens here.
-EXPOSE 7447
+# planner-service's zenoh router listens on 7447; `planner-service view` serves its page on 8090 (compose).
+EXPOSE 7447 8090
 CMD ["planner-service", "--help"]

@@ -5,6 +5,7 @@
 #   docker compose run --rm sim             # the fleet scenario, once (exit 0 on success)
 #   docker compose up                       # all three; sim exits when its run is over
 #   docker compose --profile shards up      # two planners sharded by map id, two simulators
+#   docker compose --profile view up -d     # also the live view on http://127.0.0.1:8090/
 #   docker compose -f docker-compose.yml -f docker-compose.secure.yml up   # TLS + auth + ACL
 #   docker compose down -v
 #
@@ -88,6 +89,27 @@ services:
       router:
         condition: service_healthy
     restart: "no"
+
+  # --- profile `view`: the live view of the fleet (docs/view.md), a web page published on the
+  # host's loopback only: http://127.0.0.1:${NOMOPP_VIEW_PORT:-8090}/
+  #   docker compose --profile view up -d      (or `docker compose up -d view` beside the others)
+  view:
+    <<: *nomopp
+    profiles: [view]
+    command: ["planner-service", "view", "-c", "/etc/nomopp/zenoh/view.json5", "--http", "0.0.0.0:8090"]
+    ports:
+      - "127.0.0.1:${NOMOPP_VIEW_PORT:-8090}:8090"
+    depends_on:
+      router:
+        condition: service_healthy
+    restart: unless-stopped
+    healthcheck:
+      # Healthy once its zenoh session to the router opens (the image has no HTTP client).
+      test: ["CMD", "planner-service", "health", "--session-only", "-c", "/etc/nomopp/zenoh/view.json5", "--timeout-s", "2"]
+      interval: 5s
+      timeout: 5s
+      retries: 10
+      start_period: 1s
 
   # --- profile `shards`: two planners sharded by map id, and a second simulator.
   #   docker compose --env-file shards.env up

@@ -1,6 +1,7 @@
 //! The `planner-service` binary: flag parsing and glue. `serve` runs the zenoh service,
-//! `plan` plans from files, `router` runs a plain zenoh router and `health` probes a
-//! deployment (see `planner-service --help`).
+//! `plan` plans from files, `router` runs a plain zenoh router, `health` probes a
+//! deployment, `status` prints the planners' status and `view` serves the live web view
+//! (see `planner-service --help`).
 use clap::{Parser, Subcommand};
 use planner_service::{health, plan, router, serve, status};
 use std::process::ExitCode;
@@ -27,6 +28,9 @@ enum Command {
     /// plan, driving / waiting / stopped), obstacles, refusals by reason, plan queue,
     /// Replan latency, uptime. Exit 0 when a planner answered, 1 when none did.
     Status(status::StatusArgs),
+    /// Serve a live web view of everything under a prefix (maps, robots, plans, Replans,
+    /// obstacles, planners) on --http (default 127.0.0.1:8090) until Ctrl-C or SIGTERM.
+    View(nomopp_view::ViewArgs),
 }
 
 /// Why a command ended badly, and the exit code it gets: 2 for flags or inputs that cannot be
@@ -102,6 +106,13 @@ fn run(command: Command) -> Result<ExitCode, Failure> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Command::View(args) => {
+            init_logging("info,zenoh=warn");
+            let (config, settings) = args.resolve().map_err(Failure::Usage)?;
+            let shutdown = nomopp_service::shutdown::signal();
+            runtime()?.block_on(nomopp_view::run(config, settings, shutdown)).map_err(|e| Failure::Run(e.to_string()))?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Serve(args) => {
             // Logging from RUST_LOG (default: info for nomopp, warn for zenoh).
             init_logging("info,zenoh=warn");
@@ -122,6 +133,7 @@ fn main() -> ExitCode {
         Command::Router(_) => "router",
         Command::Health(_) => "health",
         Command::Status(_) => "status",
+        Command::View(_) => "view",
     };
     run(cli.command).unwrap_or_else(|f| f.exit(name))
 }

@@ -87,6 +87,10 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub no_progress: bool,
+    /// Serve the live web view of this run on ADDR (e.g. 127.0.0.1:8090) from this process,
+    /// on the simulator's own zenoh session (docs/view.md).
+    #[arg(long, value_name = "ADDR")]
+    pub view: Option<std::net::SocketAddr>,
 }
 
 /// Flags of `sim-client compare`.
@@ -207,6 +211,15 @@ pub async fn run(args: RunArgs) -> anyhow::Result<bool> {
     };
     let config = zargs.to_config()?;
     let session = zenoh::open(config).await.map_err(|e| anyhow::anyhow!("zenoh open: {e}"))?;
+    let view = match args.view {
+        Some(http) => {
+            let settings = nomopp_view::ViewSettings { prefix: args.prefix.clone(), http, ..Default::default() };
+            let v = nomopp_view::View::start(&session, settings).await.map_err(|e| anyhow::anyhow!("view: {e}"))?;
+            eprintln!("live view: {}", v.url());
+            Some(v)
+        }
+        None => None,
+    };
     let patience = Duration::try_from_secs_f64(args.planner_wait_s).map_err(|_| anyhow::anyhow!("--planner-wait-s must be a non-negative number"))?;
     let cfg = RunConfig {
         runs: args.runs.max(1),
@@ -222,6 +235,9 @@ pub async fn run(args: RunArgs) -> anyhow::Result<bool> {
         progress: !args.no_progress,
     };
     let result = run_scenario(session.clone(), scenario.clone(), &cfg).await;
+    if let Some(v) = view {
+        v.stop().await;
+    }
     let _ = session.close().await;
     if let Some(p) = embedded {
         p.stop().await;

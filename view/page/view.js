@@ -25,7 +25,7 @@ const S = {
   frames: 0,
   arrivals: [],         // times of the latest frames (ms)
   draws: [],            // durations of the latest draws (ms)
-  tablesAt: 0,
+  tablesAt: -Infinity,
   W: 0, H: 0,
 };
 
@@ -35,11 +35,15 @@ const stage = document.getElementById('stage');
 const drawn = document.getElementById('drawn');
 const mapSelect = document.getElementById('map');
 
+// ?canvas=WxH fixes the canvas size (CSS pixels) whatever the window: two headless runs
+// (--dump-dom and --screenshot) then draw the same picture.
+const fixedSize = (params.get('canvas') || '').match(/^(\d+)x(\d+)$/);
+
 function resize() {
   const r = stage.getBoundingClientRect();
   const dpr = window.devicePixelRatio || 1;
-  S.W = Math.max(1, Math.floor(r.width));
-  S.H = Math.max(1, Math.floor(r.height));
+  S.W = fixedSize ? Number(fixedSize[1]) : Math.max(1, Math.floor(r.width));
+  S.H = fixedSize ? Number(fixedSize[2]) : Math.max(1, Math.floor(r.height));
   canvas.style.width = S.W + 'px';
   canvas.style.height = S.H + 'px';
   canvas.width = Math.round(S.W * dpr);
@@ -285,6 +289,7 @@ function draw() {
   S.draws.push(dt);
   if (S.draws.length > 200) S.draws.shift();
   report(m, v, mapDrawn, markers, obstaclesDrawn);
+  checkReady(mapDrawn, markers);
 }
 
 function stats() {
@@ -323,9 +328,9 @@ function report(m, v, mapDrawn, markers, obstaclesDrawn) {
 
 function fmt(x, d) { return typeof x === 'number' ? x.toFixed(d) : ''; }
 
-function tables(f) {
+function tables(f, force) {
   const now = performance.now();
-  if (now - S.tablesAt < 250) return;
+  if (!force && now - S.tablesAt < 250) return;
   S.tablesAt = now;
   document.querySelector('#planners tbody').innerHTML = f.planners.map((p) =>
     `<tr><td>${esc(p.instance)}</td><td class="${p.alive ? 'alive' : 'dead'}">${p.alive ? '&#9679;' : '&#9675;'}</td>` +
@@ -412,13 +417,36 @@ document.getElementById('fit').addEventListener('click', () => { S.user = null; 
 mapSelect.addEventListener('change', () => { S.selected = mapSelect.value; S.user = null; draw(); });
 window.addEventListener('resize', () => { resize(); draw(); });
 
+// Holding the load event back, for headless browsers (--dump-dom, --screenshot act on load):
+//   ?hold=N         for N ms of live updates;
+//   ?ready=R[,K]    until the map is drawn with R robot markers, K of them with a Replan
+//                   (at most ?hold ms, default 20000).
+function startHold() {
+  const ms = Number(params.get('hold')) || (params.get('ready') ? 20000 : 0);
+  if (!(ms > 0)) return;
+  const token = Math.random().toString(36).slice(2, 12);
+  const img = new Image();
+  img.onload = img.onerror = () => { S.hold = null; };
+  img.src = '/api/hold?ms=' + Math.round(ms) + '&token=' + token;
+  document.body.appendChild(img);
+  const [r, k] = (params.get('ready') || '').split(',').map(Number);
+  S.hold = params.get('ready') ? { token, robots: r || 0, replans: k || 0, asked: false } : null;
+}
+
+function checkReady(mapDrawn, markers) {
+  const h = S.hold;
+  if (!h || h.asked || !mapDrawn) return;
+  if (markers.length < h.robots || markers.filter((m) => m.rp).length < h.replans) return;
+  h.asked = true;
+  if (S.frame) tables(S.frame, true);
+  const ask = () => fetch('/api/release?token=' + h.token).then((r) => {
+    if (r.status === 404 && S.hold === h) setTimeout(ask, 100); // the hold is not in yet
+  }).catch(() => {});
+  ask();
+}
+
+S.hold = null;
 resize();
 draw();
 connect();
-// ?hold=N: keep the load event back N ms (a headless --dump-dom then sees N ms of updates).
-const hold = Number(params.get('hold'));
-if (hold > 0) {
-  const img = new Image();
-  img.src = '/api/hold?ms=' + Math.round(hold);
-  document.body.appendChild(img);
-}
+startHold();

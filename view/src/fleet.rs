@@ -242,6 +242,9 @@ pub struct Fleet {
     robots_seen: usize,
     revs: u64,
     updates: u64,
+    changes: tokio::sync::watch::Sender<u64>,
+    /// Maps named by a robot state or an obstacle but not held, with when they were last asked for.
+    wanted: BTreeMap<String, Option<Instant>>,
 }
 
 impl Fleet {
@@ -261,6 +264,8 @@ impl Fleet {
             robots_seen: 0,
             revs: 0,
             updates: 0,
+            changes: tokio::sync::watch::Sender::new(0),
+            wanted: BTreeMap::new(),
         }
     }
 
@@ -287,6 +292,38 @@ impl Fleet {
     /// Updates accepted so far (of any kind).
     pub fn updates(&self) -> u64 {
         self.updates
+    }
+
+    /// A receiver that sees [`Fleet::updates`] each time an update is accepted.
+    pub fn subscribe(&self) -> tokio::sync::watch::Receiver<u64> {
+        self.changes.subscribe()
+    }
+
+    fn want_map(&mut self, map_id: &str) {
+        if !self.maps.contains_key(map_id) && !self.wanted.contains_key(map_id) && self.wanted.len() < self.limits.max_maps {
+            self.wanted.insert(map_id.to_string(), None);
+        }
+    }
+
+    /// Maps named by robot states or obstacles that the view does not hold and has not asked
+    /// for within `every`: the caller gets them from their publishers (late joiners).
+    pub fn maps_to_fetch(&mut self, every: Duration) -> Vec<String> {
+        let now = Instant::now();
+        let maps = &self.maps;
+        self.wanted.retain(|id, _| !maps.contains_key(id));
+        let mut out = Vec::new();
+        for (id, asked) in self.wanted.iter_mut() {
+            if asked.is_none_or(|t| now.duration_since(t) >= every) {
+                *asked = Some(now);
+                out.push(id.clone());
+            }
+        }
+        out
+    }
+
+    fn accepted(&mut self) {
+        self.updates += 1;
+        self.changes.send_replace(self.updates);
     }
 
     /// The maps, by id.
@@ -343,7 +380,7 @@ impl Fleet {
             return;
         }
         self.map_versions += 1;
-        self.updates += 1;
+        self.accepted();
         let entry = MapEntry {
             version: self.map_versions,
             width: map.width,
@@ -359,7 +396,7 @@ impl Fleet {
     pub fn delete_map(&mut self, map_id: &str) {
         self.maps.remove(map_id);
         self.obstacles.retain(|(m, _), _| m != map_id);
-        self.updates += 1;
+        self.accepted();
     }
 
     /// An obstacle payload on `{p}/obstacles/{map_id}/{obstacle_id}`.
@@ -378,14 +415,15 @@ impl Fleet {
         if !self.obstacles.contains_key(&k) && self.obstacles.len() >= self.limits.max_obstacles {
             return self.refusals.count(Reason::TooManyObstacles, key, &format!("{} obstacles held", self.obstacles.len()));
         }
-        self.updates += 1;
+        self.accepted();
         self.obstacles.insert(k, ObstacleEntry { obstacle: o, received: Instant::now() });
+        self.want_map(map_id);
     }
 
     /// A delete on an obstacle's key.
     pub fn delete_obstacle(&mut self, map_id: &str, obstacle_id: &str) {
         self.obstacles.remove(&(map_id.to_string(), obstacle_id.to_string()));
-        self.updates += 1;
+        self.accepted();
     }
 
     fn robot_entry(&mut self, robot_id: &str, key: &str) -> Option<&mut RobotEntry> {
@@ -431,10 +469,12 @@ impl Fleet {
             Ok(s) => s,
             Err(e) => return self.refusals.count(Reason::Malformed, key, &e.message),
         };
-        self.updates += 1;
+        let map_id = state.map_id.clone();
         if let Some(r) = self.robot_entry(robot_id, key) {
             r.state = Some(state);
             r.received = Instant::now();
+            self.accepted();
+            self.want_map(&map_id);
         }
     }
 
@@ -460,7 +500,6 @@ impl Fleet {
         replan.path = Vec::new();
         replan.directions = None;
         let rev = self.next_rev();
-        self.updates += 1;
         if let Some(r) = self.robot_entry(robot_id, key) {
             r.replans += 1;
             if replan.action == ReplanAction::Wait {
@@ -479,6 +518,7 @@ impl Fleet {
             }
             r.last_replan = Some(replan);
             r.rev = rev;
+            self.accepted();
         }
     }
 
@@ -492,7 +532,7 @@ impl Fleet {
             Ok(s) => s,
             Err(e) => return self.refusals.count(Reason::Malformed, key, &e.to_string()),
         };
-        self.updates += 1;
+        self.accepted();
         let max = self.limits.max_path_points;
         for s in schedule.robots {
             if !keys::valid_id(&s.robot_id) {
@@ -534,7 +574,7 @@ impl Fleet {
             p.alive = alive;
             p.seen = Instant::now();
         }
-        self.updates += 1;
+        self.accepted();
     }
 
     /// A Status reply from `{p}/status/{instance}`.
@@ -567,7 +607,7 @@ impl Fleet {
             p.status_at = Some(Instant::now());
             p.seen = Instant::now();
         }
-        self.updates += 1;
+        self.accepted();
     }
 
     /// Drops robots, obstacles and planners silent beyond their [`Lifetimes`].
@@ -879,6 +919,8 @@ mod tests {
         assert_eq!(r.plan.as_ref().map(|p| p.points.len()), Some(3));
         let left = length_left(&r.plan.as_ref().unwrap().points, 1.0, 2.0).unwrap();
         assert!((left - 7.0).abs() < 1e-9, "{left}");
+        assert_eq!(f.maps_to_fetch(Duration::from_secs(2)), vec!["m".to_string()]);
+        assert!(f.maps_to_fetch(Duration::from_secs(2)).is_empty(), "asked once per period");
         let mut c = Cursor::default();
         let first: serde_json::Value = serde_json::from_str(&f.frame_json(&mut c)).unwrap();
         assert_eq!(first["details"]["r1"]["replan"]["action"], "wait");

@@ -112,6 +112,21 @@ enum Section {
     Schedule,
 }
 
+async fn fetch_maps(session: &Session, key: &str, timeout: Duration, to: &mpsc::Sender<MapMsg>) {
+    let replies = match session.get(key).consolidation(ConsolidationMode::None).timeout(timeout).await {
+        Ok(r) => r,
+        Err(e) => return tracing::warn!(key, error = %e, "view: map get failed"),
+    };
+    while let Ok(reply) = replies.recv_async().await {
+        if let Ok(sample) = reply.result() {
+            let msg = (sample.key_expr().as_str().to_string(), SampleKind::Put, sample.payload().clone());
+            if to.send(msg).await.is_err() {
+                return;
+            }
+        }
+    }
+}
+
 fn zerr(what: &'static str) -> impl FnOnce(zenoh::Error) -> ViewError {
     move |e| ViewError::Zenoh { what, message: e.to_string() }
 }
@@ -196,19 +211,21 @@ impl Ingest {
                 .map_err(zerr("declare liveliness subscriber"))?,
         );
 
-        // Late joiners: every map publisher answers a get on its key with its latest map.
-        let (s, p) = (session.clone(), prefix.clone());
+        // Late joiners: every map publisher answers a get on its key with its latest map. Ask
+        // for every map at start, then for each map a robot or an obstacle names that the
+        // view does not hold (once per fetch timeout each).
+        let (s, p, f) = (session.clone(), prefix.clone(), fleet.clone());
         tasks.push(tokio::spawn(async move {
-            let replies = match s.get(keys::maps_all(&p)).consolidation(ConsolidationMode::None).timeout(settings.map_fetch_timeout).await {
-                Ok(r) => r,
-                Err(e) => return tracing::warn!(error = %e, "view: map get failed"),
-            };
-            while let Ok(reply) = replies.recv_async().await {
-                if let Ok(sample) = reply.result() {
-                    let msg = (sample.key_expr().as_str().to_string(), SampleKind::Put, sample.payload().clone());
-                    if map_tx.send(msg).await.is_err() {
-                        return;
-                    }
+            fetch_maps(&s, &keys::maps_all(&p), settings.map_fetch_timeout, &map_tx).await;
+            let mut tick = tokio::time::interval(Duration::from_millis(250));
+            loop {
+                tick.tick().await;
+                let wanted = lock(&f).maps_to_fetch(settings.map_fetch_timeout);
+                for id in wanted {
+                    fetch_maps(&s, &keys::map(&p, &id), settings.map_fetch_timeout, &map_tx).await;
+                }
+                if map_tx.is_closed() {
+                    return;
                 }
             }
         }));

@@ -102,6 +102,7 @@ pub struct View {
     fleet: SharedFleet,
     ingest: Option<ingest::Ingest>,
     closing: watch::Sender<bool>,
+    clients: Arc<watch::Sender<usize>>,
     server: Option<JoinHandle<std::io::Result<()>>>,
 }
 
@@ -119,7 +120,8 @@ impl View {
         let fleet: SharedFleet = Arc::new(Mutex::new(Fleet::new(&settings.prefix, settings.limits, settings.lifetimes)));
         let ingest = ingest::Ingest::start(session, fleet.clone(), settings.ingest).await?;
         let (closing, closed) = watch::channel(false);
-        let app = web::router(fleet.clone(), settings.update_every, closed.clone());
+        let clients = Arc::new(watch::Sender::new(0));
+        let app = web::router(fleet.clone(), settings.update_every, closed.clone(), clients.clone());
         let mut until = closed;
         let server = tokio::spawn(async move {
             axum::serve(listener, app)
@@ -129,7 +131,7 @@ impl View {
                 .await
         });
         tracing::info!(url = %format!("http://{addr}/"), prefix = %settings.prefix, "view ready");
-        Ok(View { addr, fleet, ingest: Some(ingest), closing, server: Some(server) })
+        Ok(View { addr, fleet, ingest: Some(ingest), closing, clients, server: Some(server) })
     }
 
     /// The address the server listens on.
@@ -140,6 +142,11 @@ impl View {
     /// `http://{addr}/`.
     pub fn url(&self) -> String {
         format!("http://{}/", self.addr)
+    }
+
+    /// The number of open live streams (pages), as it changes.
+    pub fn clients(&self) -> watch::Receiver<usize> {
+        self.clients.subscribe()
     }
 
     /// The fleet the view draws.

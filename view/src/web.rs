@@ -9,7 +9,7 @@
 //! | `GET /events` | `text/event-stream`, one `data:` frame every update period |
 //! | `GET /api/state` | the snapshot (docs/view.md) |
 //! | `GET /api/maps/{id}/cells` | one byte per cell (0 free, 1 occupied, 2 unknown), row-major from the origin's row; headers `x-map-version`, `x-map-width`, `x-map-height` |
-//! | `GET /api/hold?ms=N` | answers after N ms (at most 60 s): a page loaded with `?hold=N` keeps its load event back that long, so a headless browser's `--dump-dom` sees N ms of live updates |
+//! | `GET /api/hold?ms=N[&token=T]` | answers after N ms (at most 60 s), or as soon as `GET /api/release?token=T` is asked: the page holds its load event back with it (`?hold=N`, `?ready=...`, see view.js), so a headless browser's `--dump-dom` or `--screenshot` sees live updates |
 use crate::ingest::{lock, SharedFleet};
 use axum::extract::{Path, RawQuery, State};
 use axum::http::{header, HeaderValue, StatusCode};
@@ -18,24 +18,47 @@ use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
 use futures_util::stream::Stream;
+use std::collections::HashMap;
 use std::convert::Infallible;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use tokio::sync::watch;
+use tokio::sync::{oneshot, watch};
 
 const PAGE: &str = include_str!("../page/index.html");
 const SCRIPT: &str = include_str!("../page/view.js");
 const STYLE: &str = include_str!("../page/view.css");
+
+/// Most holds open at once.
+const MAX_HOLDS: usize = 64;
 
 #[derive(Clone)]
 struct App {
     fleet: SharedFleet,
     update_every: Duration,
     closing: watch::Receiver<bool>,
+    clients: Arc<watch::Sender<usize>>,
+    holds: Arc<Mutex<HashMap<String, oneshot::Sender<()>>>>,
+}
+
+/// Counts an open live stream for as long as it lives.
+struct ClientGuard(Arc<watch::Sender<usize>>);
+
+impl ClientGuard {
+    fn new(clients: Arc<watch::Sender<usize>>) -> Self {
+        clients.send_modify(|n| *n += 1);
+        ClientGuard(clients)
+    }
+}
+
+impl Drop for ClientGuard {
+    fn drop(&mut self) {
+        self.0.send_modify(|n| *n = n.saturating_sub(1));
+    }
 }
 
 /// The router of every route above. `closing` turning `true` ends every live stream (so a
-/// graceful shutdown does not wait on open pages).
-pub fn router(fleet: SharedFleet, update_every: Duration, closing: watch::Receiver<bool>) -> Router {
+/// graceful shutdown does not wait on open pages); `clients` counts the open streams.
+pub fn router(fleet: SharedFleet, update_every: Duration, closing: watch::Receiver<bool>, clients: Arc<watch::Sender<usize>>) -> Router {
     Router::new()
         .route("/", get(|| async { Html(PAGE) }))
         .route("/view.js", get(|| async { ([(header::CONTENT_TYPE, "text/javascript; charset=utf-8")], SCRIPT) }))
@@ -44,7 +67,8 @@ pub fn router(fleet: SharedFleet, update_every: Duration, closing: watch::Receiv
         .route("/api/state", get(state))
         .route("/api/maps/{id}/cells", get(cells))
         .route("/api/hold", get(hold))
-        .with_state(App { fleet, update_every, closing })
+        .route("/api/release", get(release))
+        .with_state(App { fleet, update_every, closing, clients, holds: Arc::default() })
 }
 
 async fn state(State(app): State<App>) -> Response {
@@ -67,22 +91,50 @@ async fn cells(State(app): State<App>, Path(id): Path<String>) -> Response {
     r
 }
 
-async fn hold(RawQuery(q): RawQuery) -> StatusCode {
-    let ms = q
-        .as_deref()
-        .and_then(|q| q.split('&').find_map(|kv| kv.strip_prefix("ms=")))
-        .and_then(|v| v.parse::<u64>().ok())
-        .unwrap_or(0)
-        .min(60_000);
-    tokio::time::sleep(Duration::from_millis(ms)).await;
+fn query_value<'q>(q: &'q Option<String>, name: &str) -> Option<&'q str> {
+    q.as_deref()?.split('&').find_map(|kv| kv.strip_prefix(name)?.strip_prefix('='))
+}
+
+async fn hold(State(app): State<App>, RawQuery(q): RawQuery) -> StatusCode {
+    let ms = query_value(&q, "ms").and_then(|v| v.parse::<u64>().ok()).unwrap_or(0).min(60_000);
+    let sleep = tokio::time::sleep(Duration::from_millis(ms));
+    let Some(token) = query_value(&q, "token").filter(|t| !t.is_empty() && t.len() <= 64) else {
+        sleep.await;
+        return StatusCode::NO_CONTENT;
+    };
+    let (tx, rx) = oneshot::channel();
+    {
+        let mut holds = app.holds.lock().unwrap_or_else(|p| p.into_inner());
+        if holds.len() >= MAX_HOLDS {
+            return StatusCode::TOO_MANY_REQUESTS;
+        }
+        holds.insert(token.to_string(), tx);
+    }
+    tokio::select! {
+        _ = sleep => {}
+        _ = rx => {}
+    }
+    app.holds.lock().unwrap_or_else(|p| p.into_inner()).remove(token);
     StatusCode::NO_CONTENT
+}
+
+async fn release(State(app): State<App>, RawQuery(q): RawQuery) -> StatusCode {
+    let tx = query_value(&q, "token").and_then(|t| app.holds.lock().unwrap_or_else(|p| p.into_inner()).remove(t));
+    match tx {
+        Some(tx) => {
+            let _ = tx.send(());
+            StatusCode::NO_CONTENT
+        }
+        None => StatusCode::NOT_FOUND,
+    }
 }
 
 async fn events(State(app): State<App>) -> Sse<impl Stream<Item = Result<Event, Infallible>>> {
     let mut tick = tokio::time::interval(app.update_every);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let start = (tick, crate::fleet::Cursor::default(), app.fleet, app.closing);
-    let stream = futures_util::stream::unfold(start, |(mut tick, mut cursor, fleet, mut closing)| async move {
+    let guard = ClientGuard::new(app.clients.clone());
+    let start = (tick, crate::fleet::Cursor::default(), app.fleet, app.closing, guard);
+    let stream = futures_util::stream::unfold(start, |(mut tick, mut cursor, fleet, mut closing, guard)| async move {
         if *closing.borrow() {
             return None;
         }
@@ -91,7 +143,7 @@ async fn events(State(app): State<App>) -> Sse<impl Stream<Item = Result<Event, 
             _ = closing.changed() => return None,
         }
         let json = lock(&fleet).frame_json(&mut cursor);
-        Some((Ok(Event::default().data(json)), (tick, cursor, fleet, closing)))
+        Some((Ok(Event::default().data(json)), (tick, cursor, fleet, closing, guard)))
     });
     Sse::new(stream).keep_alive(KeepAlive::default())
 }
