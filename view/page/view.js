@@ -336,7 +336,8 @@ function tables(f, force) {
     `<tr><td>${esc(p.instance)}</td><td class="${p.alive ? 'alive' : 'dead'}">${p.alive ? '&#9679;' : '&#9675;'}</td>` +
     `<td>${fmt(p.uptime_s, 0)}</td><td>${p.robots ?? ''}</td><td>${p.replans ?? ''}</td><td>${fmt(p.replan_p99_ms, 2)}</td><td>${p.refused ?? ''}</td></tr>`).join('') ||
     '<tr><td colspan="7">no planner seen</td></tr>';
-  document.querySelector('#robots tbody').innerHTML = f.robots.map((r) =>
+  const byId = (a, b) => a.id.localeCompare(b.id, undefined, { numeric: true });
+  document.querySelector('#robots tbody').innerHTML = f.robots.slice().sort(byId).map((r) =>
     `<tr><td><i class="dot" style="background:${r.color}"></i></td><td class="id">${esc(r.id)}</td><td>${esc(r.state ?? '')}</td>` +
     `<td>${fmt(r.speed, 2)}</td><td>${fmt(r.left_m, 1)}</td><td>${r.replans}</td><td>${r.waits}</td>` +
     `<td style="color:${ACTION_COLOR[r.action] || '#000'}">${r.action ?? ''}</td></tr>`).join('');
