@@ -55,7 +55,7 @@ pub struct RunArgs {
     /// Write the Simulator report (JSON) here.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Draw the first run here (.svg, or .png).
+    /// Draw the first run here (.svg or .png; any other name is refused before the run).
     #[arg(long)]
     pub render: Option<PathBuf>,
     /// Pace simulated time at wall-clock speed (same as --speedup 1).
@@ -186,6 +186,9 @@ pub async fn compare(args: CompareArgs) -> anyhow::Result<()> {
 /// # Errors
 /// Anything that stops the simulator from running (bad scenario, zenoh, no planner).
 pub async fn run(args: RunArgs) -> anyhow::Result<bool> {
+    if let Some(path) = &args.render {
+        render::check_path(path)?;
+    }
     let scenario = Arc::new(Scenario::load(&args.scenario)?);
     let mut zargs = args.zenoh.clone();
     let embedded = if args.embedded_planner {
@@ -257,7 +260,8 @@ pub async fn run(args: RunArgs) -> anyhow::Result<bool> {
     }
     if let Some(path) = &args.render {
         let title = format!("{} (run 0, seed {})", scenario.name, args.seed);
-        render::write(path, &scenario.grid, &trace, &title)?;
+        let outcome = report.per_run.first().map(|r| render::Outcome::of_run(r, &trace));
+        render::write(path, &scenario.grid, &trace, &title, outcome.as_ref())?;
         println!("picture written to {}", path.display());
     }
     Ok(report.success_rate >= 1.0)

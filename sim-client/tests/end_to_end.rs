@@ -262,8 +262,10 @@ async fn the_example_scenario_on_a_ros_map_file_runs_clean() {
     assert_eq!(report.success_rate, 1.0, "{:#?}", report.per_run);
     assert_eq!(report.collisions, 0);
     // The picture of it renders.
-    let svg = sim_client::render::svg(&sc.grid, &trace, "demo-room");
-    assert!(svg.contains("stroke-dasharray") && svg.contains("#d62728"));
+    let outcome = sim_client::render::Outcome::of_run(&report.per_run[0], &trace);
+    let svg = sim_client::render::picture(&sc.grid, &trace, "demo-room", Some(&outcome));
+    assert!(svg.contains("stroke-dasharray") && svg.contains(&nomopp_view::fleet::robot_color(0)));
+    assert!(svg.contains("Outcome: success"), "the caption says how it went");
     let _ = session.close().await;
     planner.stop().await;
 }

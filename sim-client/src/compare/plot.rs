@@ -71,21 +71,42 @@ impl Axis {
         H - BOTTOM - self.t(v).clamp(0.0, 1.0) * (H - TOP - BOTTOM)
     }
 
-    fn ticks(&self) -> Vec<f64> {
+    /// Labelled ticks: powers of ten on a log axis (written as 0.001, 0.01, 0.1, 1, 10, 100),
+    /// 1, 2 or 5 x 10^k steps on a linear one, each with as many decimals as its step needs.
+    fn ticks(&self) -> Vec<(f64, String)> {
         if self.log {
             let (a, b) = (self.lo.log10().round() as i32, self.hi.log10().round() as i32);
-            return (a..=b).map(|e| 10f64.powi(e)).collect();
+            return (a..=b).map(|e| (10f64.powi(e), decimals(10f64.powi(e), (-e).max(0) as usize))).collect();
         }
         let raw = (self.hi - self.lo) / 6.0;
         let mag = 10f64.powf(raw.log10().floor());
         let step = [1.0, 2.0, 5.0, 10.0].iter().map(|k| k * mag).find(|s| *s >= raw).unwrap_or(10.0 * mag);
+        let digits = if step >= 1.0 { 0 } else { (-step.log10().floor()) as usize };
         let mut v = (self.lo / step).ceil() * step;
         let mut out = Vec::new();
         while v <= self.hi + 1e-9 && out.len() < 20 {
-            out.push(v);
+            out.push((v, decimals(v, digits)));
             v += step;
         }
         out
+    }
+
+    /// Unlabelled minor ticks of a log axis: 2..9 x 10^k inside it.
+    fn minor_ticks(&self) -> Vec<f64> {
+        if !self.log {
+            return Vec::new();
+        }
+        let (a, b) = (self.lo.log10().round() as i32, self.hi.log10().round() as i32);
+        (a..b).flat_map(|e| (2..10).map(move |k| k as f64 * 10f64.powi(e))).collect()
+    }
+}
+
+fn decimals(v: f64, digits: usize) -> String {
+    let s = format!("{v:.digits$}");
+    if s.starts_with('-') && s.trim_start_matches(['-', '0', '.']).is_empty() {
+        s[1..].to_string()
+    } else {
+        s
     }
 }
 
@@ -93,18 +114,6 @@ fn value(it: &Iteration, q: Quantity) -> Option<f64> {
     match q {
         Quantity::PathLength => it.reached_goal.then_some(it.path_length_m),
         Quantity::ExecutionTime => Some(it.execution_time_s),
-    }
-}
-
-fn fmt_tick(v: f64) -> String {
-    if v == 0.0 {
-        "0".into()
-    } else if v.abs() >= 100.0 {
-        format!("{v:.0}")
-    } else if v.abs() >= 1.0 {
-        format!("{v:.1}")
-    } else {
-        format!("{v:.3}")
     }
 }
 
@@ -136,14 +145,23 @@ pub fn svg(sc: &ScenarioComparison, q: Quantity) -> String {
     );
     s += &format!("<text x=\"{LEFT}\" y=\"22\" font-size=\"15\">{}</text>\n", esc(&title));
     // Axes and grid.
-    for t in axis.ticks() {
+    for t in axis.minor_ticks() {
         let y = axis.y(t);
         s += &format!(
-            "<line x1=\"{LEFT}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"#e4e4e4\"/><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>\n",
+            "<line x1=\"{LEFT}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"#f3f3f3\"/><line x1=\"{:.1}\" y1=\"{y:.1}\" x2=\"{LEFT}\" y2=\"{y:.1}\" stroke=\"#444\"/>\n",
+            W - RIGHT,
+            LEFT - 3.0
+        );
+    }
+    for (t, label) in axis.ticks() {
+        let y = axis.y(t);
+        s += &format!(
+            "<line x1=\"{LEFT}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"#e4e4e4\"/><line x1=\"{:.1}\" y1=\"{y:.1}\" x2=\"{LEFT}\" y2=\"{y:.1}\" stroke=\"#444\"/><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>\n",
             W - RIGHT,
             LEFT - 6.0,
+            LEFT - 8.0,
             y + 4.0,
-            fmt_tick(t)
+            label
         );
     }
     s += &format!(
@@ -275,5 +293,21 @@ mod tests {
         assert_eq!(len.matches("r=\"3.5\" fill=\"white\" stroke=\"#d62728\"").count(), 1);
         let time = svg(&sc, Quantity::ExecutionTime);
         assert!(time.contains("Fig. 8") && time.contains("log scale"));
+        // Real decades on the log axis, not rounded-away labels.
+        for label in [">0.01<", ">0.1<", ">1<"] {
+            assert!(time.contains(label), "{label} in {time}");
+        }
+    }
+
+    #[test]
+    fn log_ticks_are_decades_written_in_full() {
+        let axis = Axis::fit(&[0.00042, 3.5, 120.0], Some(30.0));
+        assert!(axis.log);
+        let labels: Vec<String> = axis.ticks().into_iter().map(|(_, l)| l).collect();
+        assert_eq!(labels, ["0.0001", "0.001", "0.01", "0.1", "1", "10", "100", "1000"]);
+        assert_eq!(axis.minor_ticks().len(), 7 * 8);
+        let lin = Axis::fit(&[60.0, 70.0], None);
+        let labels: Vec<String> = lin.ticks().into_iter().map(|(_, l)| l).collect();
+        assert!(labels.iter().all(|l| !l.contains('.')), "{labels:?}");
     }
 }
