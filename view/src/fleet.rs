@@ -763,7 +763,7 @@ impl Fleet {
         cursor.sent.retain(|id, _| self.robots.contains_key(id));
         let mut details = BTreeMap::new();
         for (id, r) in &self.robots {
-            if cursor.sent.get(id) != Some(&r.rev) || !cursor.sent.contains_key(id) {
+            if cursor.sent.get(id) != Some(&r.rev) {
                 details.insert(id.as_str(), Details { plan: r.plan.as_ref(), replan: r.last_replan.as_ref() });
                 cursor.sent.insert(id.clone(), r.rev);
             }

@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# What a connected view costs the planner service: the `fleet` scenario (10 robots, states at
+# 10 Hz, --speedup 1) against a planner-service process, without and then with
+# `planner-service view` plus a headless Chromium page open on it, alternating, REPEAT
+# times each. Per run: the planner's CPU seconds (from /proc) and its Replan latency p50/p99
+# (its own status, a fresh planner per run). Prints one line per run and the means.
+#
+#   view/bench/view_cost.sh                 # release binaries (builds them)
+#   PROFILE=dev REPEAT=3 view/bench/view_cost.sh
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+PROFILE=${PROFILE:-release}
+REPEAT=${REPEAT:-2}
+RUNS=${RUNS:-1}
+CHROMIUM=${CHROMIUM:-chromium}
+cargo build -q --profile "$PROFILE" -p planner-service -p sim-client
+dir=$([ "$PROFILE" = dev ] && echo debug || echo "$PROFILE")
+bin="${CARGO_TARGET_DIR:-target}/$dir"
+tick=$(getconf CLK_TCK)
+work=$(mktemp -d)
+pids=()
+cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; rm -rf "$work"; }
+trap cleanup EXIT
+free_port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
+cpu_s() { awk -v t="$tick" '{print ($14+$15)/t}' "/proc/$1/stat"; }
+
+one() { # $1: with view (0/1)
+    local port vport planner view= browser= c0 c1 t0 t1
+    port=$(free_port)
+    "$bin/planner-service" serve --no-multicast-scouting -l "tcp/127.0.0.1:$port" --instance bench >"$work/planner.log" 2>&1 &
+    planner=$!; pids+=("$planner")
+    "$bin/planner-service" health -e "tcp/127.0.0.1:$port" --no-multicast-scouting --instance bench --timeout-s 20 >/dev/null
+    if [ "$1" = 1 ]; then
+        vport=$(free_port)
+        "$bin/planner-service" view --no-multicast-scouting -e "tcp/127.0.0.1:$port" --http "127.0.0.1:$vport" >"$work/view.log" 2>&1 &
+        view=$!; pids+=("$view")
+        for _ in $(seq 100); do curl -sf "http://127.0.0.1:$vport/api/state" >/dev/null && break; sleep 0.1; done
+        "$CHROMIUM" --headless=new --no-sandbox --disable-gpu --user-data-dir="$work/profile" --dump-dom \
+            "http://127.0.0.1:$vport/?hold=60000" >"$work/dom.html" 2>/dev/null &
+        browser=$!; pids+=("$browser")
+    fi
+    c0=$(cpu_s "$planner"); t0=$(date +%s.%N)
+    "$bin/sim-client" run --scenario fleet -e "tcp/127.0.0.1:$port" --no-multicast-scouting --speedup 1 \
+        --runs "$RUNS" --seed 1 --no-progress >"$work/sim.log" 2>&1 || true
+    c1=$(cpu_s "$planner"); t1=$(date +%s.%N)
+    local status
+    status=$("$bin/planner-service" status --json -e "tcp/127.0.0.1:$port" --no-multicast-scouting --instance bench)
+    kill "$planner" ${view:+"$view"} ${browser:+"$browser"} 2>/dev/null || true
+    wait "$planner" 2>/dev/null || true
+    python3 - "$1" "$c0" "$c1" "$t0" "$t1" "$status" <<'PY'
+import json, sys
+view, c0, c1, t0, t1, status = sys.argv[1], *map(float, sys.argv[2:6]), json.loads(sys.argv[6])
+lat = status["replan_latency_ms"]
+print(f"view={view} planner_cpu_s={c1-c0:.2f} wall_s={t1-t0:.1f} cpu_pct={(c1-c0)/(t1-t0)*100:.1f} "
+      f"replans={status['replans']} replan_p50_ms={lat['p50']:.2f} replan_p99_ms={lat['p99']:.2f} samples={lat['samples']}")
+PY
+}
+
+{
+for i in $(seq "$REPEAT"); do one 0; one 1; done
+} | tee "$work/lines"
+python3 - "$work/lines" <<'PY'
+import sys, re
+rows = [dict(kv.split("=") for kv in l.split()) for l in open(sys.argv[1]) if l.startswith("view=")]
+for v in ("0", "1"):
+    r = [x for x in rows if x["view"] == v]
+    m = lambda k: sum(float(x[k]) for x in r) / len(r)
+    print(f"mean view={v}: cpu_pct={m('cpu_pct'):.2f} planner_cpu_s={m('planner_cpu_s'):.2f} replan_p50_ms={m('replan_p50_ms'):.2f} replan_p99_ms={m('replan_p99_ms'):.2f} (n={len(r)})")
+PY
