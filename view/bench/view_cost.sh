@@ -29,7 +29,11 @@ one() { # $1: with view (0/1)
     port=$(free_port)
     "$bin/planner-service" serve --no-multicast-scouting -l "tcp/127.0.0.1:$port" --instance bench >"$work/planner.log" 2>&1 &
     planner=$!; pids+=("$planner")
-    "$bin/planner-service" health -e "tcp/127.0.0.1:$port" --no-multicast-scouting --instance bench --timeout-s 20 >/dev/null
+    # Up once its liveliness token is seen (the port may not be open at the first tries).
+    for _ in $(seq 50); do
+        "$bin/planner-service" health -e "tcp/127.0.0.1:$port" --no-multicast-scouting --instance bench --timeout-s 2 >/dev/null 2>&1 && break
+        sleep 0.2
+    done
     if [ "$1" = 1 ]; then
         vport=$(free_port)
         "$bin/planner-service" view --no-multicast-scouting -e "tcp/127.0.0.1:$port" --http "127.0.0.1:$vport" >"$work/view.log" 2>&1 &
@@ -56,9 +60,10 @@ print(f"view={view} planner_cpu_s={c1-c0:.2f} wall_s={t1-t0:.1f} cpu_pct={(c1-c0
 PY
 }
 
-{
-for i in $(seq "$REPEAT"); do one 0; one 1; done
-} | tee "$work/lines"
+for i in $(seq "$REPEAT"); do
+    one 0 >>"$work/lines"; tail -n 1 "$work/lines"
+    one 1 >>"$work/lines"; tail -n 1 "$work/lines"
+done
 python3 - "$work/lines" <<'PY'
 import sys, re
 rows = [dict(kv.split("=") for kv in l.split()) for l in open(sys.argv[1]) if l.startswith("view=")]
