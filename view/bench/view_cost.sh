@@ -1,18 +1,22 @@
 #!/usr/bin/env bash
 # What a connected view costs the planner service: the `fleet` scenario (10 robots, states at
-# 10 Hz, --speedup 1) against a planner-service process, without and then with
+# 10 Hz, --speedup 1) against a planner-service process, all joined by a zenoh router as in
+# the compose deployment (peers do not forward for each other), without and then with
 # `planner-service view` plus a headless Chromium page open on it, alternating, REPEAT
 # times each. Per run: the planner's CPU seconds (from /proc) and its Replan latency p50/p99
 # (its own status, a fresh planner per run). Prints one line per run and the means.
 #
 #   view/bench/view_cost.sh                 # release binaries (builds them)
 #   PROFILE=dev REPEAT=3 view/bench/view_cost.sh
+#   BROWSER=0 view/bench/view_cost.sh       # the view with no page open
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 PROFILE=${PROFILE:-release}
 REPEAT=${REPEAT:-2}
 RUNS=${RUNS:-1}
 CHROMIUM=${CHROMIUM:-chromium}
+# BROWSER=0: the view without a page open (what the planner pays for the view alone).
+BROWSER=${BROWSER:-1}
 cargo build -q --profile "$PROFILE" -p planner-service -p sim-client
 dir=$([ "$PROFILE" = dev ] && echo debug || echo "$PROFILE")
 bin="${CARGO_TARGET_DIR:-target}/$dir"
@@ -25,9 +29,11 @@ free_port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",
 cpu_s() { awk -v t="$tick" '{print ($14+$15)/t}' "/proc/$1/stat"; }
 
 one() { # $1: with view (0/1)
-    local port vport planner view= browser= c0 c1 t0 t1
+    local port vport router planner view= browser= c0 c1 t0 t1
     port=$(free_port)
-    "$bin/planner-service" serve --no-multicast-scouting -l "tcp/127.0.0.1:$port" --instance bench >"$work/planner.log" 2>&1 &
+    "$bin/planner-service" router --no-multicast-scouting -l "tcp/127.0.0.1:$port" >"$work/router.log" 2>&1 &
+    router=$!; pids+=("$router")
+    "$bin/planner-service" serve -m client --no-multicast-scouting -e "tcp/127.0.0.1:$port" --instance bench >"$work/planner.log" 2>&1 &
     planner=$!; pids+=("$planner")
     # Up once its liveliness token is seen (the port may not be open at the first tries).
     for _ in $(seq 50); do
@@ -36,21 +42,21 @@ one() { # $1: with view (0/1)
     done
     if [ "$1" = 1 ]; then
         vport=$(free_port)
-        "$bin/planner-service" view --no-multicast-scouting -e "tcp/127.0.0.1:$port" --http "127.0.0.1:$vport" >"$work/view.log" 2>&1 &
+        "$bin/planner-service" view -m client --no-multicast-scouting -e "tcp/127.0.0.1:$port" --http "127.0.0.1:$vport" >"$work/view.log" 2>&1 &
         view=$!; pids+=("$view")
         for _ in $(seq 100); do curl -sf "http://127.0.0.1:$vport/api/state" >/dev/null && break; sleep 0.1; done
-        "$CHROMIUM" --headless=new --no-sandbox --disable-gpu --user-data-dir="$work/profile" --dump-dom \
+        [ "$BROWSER" = 1 ] && "$CHROMIUM" --headless=new --no-sandbox --disable-gpu --user-data-dir="$work/profile" --dump-dom \
             "http://127.0.0.1:$vport/?hold=60000" >"$work/dom.html" 2>/dev/null &
-        browser=$!; pids+=("$browser")
+        [ "$BROWSER" = 1 ] && { browser=$!; pids+=("$browser"); }
     fi
     c0=$(cpu_s "$planner"); t0=$(date +%s.%N)
-    "$bin/sim-client" run --scenario fleet -e "tcp/127.0.0.1:$port" --no-multicast-scouting --speedup 1 \
+    "$bin/sim-client" run -m client --scenario fleet -e "tcp/127.0.0.1:$port" --no-multicast-scouting --speedup 1 \
         --runs "$RUNS" --seed 1 --no-progress >"$work/sim.log" 2>&1 || true
     c1=$(cpu_s "$planner"); t1=$(date +%s.%N)
     local status
     status=$("$bin/planner-service" status --json -e "tcp/127.0.0.1:$port" --no-multicast-scouting --instance bench)
-    kill "$planner" ${view:+"$view"} ${browser:+"$browser"} 2>/dev/null || true
-    wait "$planner" 2>/dev/null || true
+    kill "$planner" "$router" ${view:+"$view"} ${browser:+"$browser"} 2>/dev/null || true
+    wait "$planner" "$router" 2>/dev/null || true
     python3 - "$1" "$c0" "$c1" "$t0" "$t1" "$status" <<'PY'
 import json, sys
 view, c0, c1, t0, t1, status = sys.argv[1], *map(float, sys.argv[2:6]), json.loads(sys.argv[6])
