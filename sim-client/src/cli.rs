@@ -57,7 +57,7 @@ pub struct RunArgs {
     /// Write the Simulator report (JSON) here.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Draw the first run here (.svg, or .png).
+    /// Draw the first run here (.svg or .png; any other name is refused before the run).
     #[arg(long)]
     pub render: Option<PathBuf>,
     /// Pace simulated time at wall-clock speed (same as --speedup 1).
@@ -89,6 +89,10 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub no_progress: bool,
+    /// Serve the live web view of this run on ADDR (e.g. 127.0.0.1:8090) from this process,
+    /// on the simulator's own zenoh session (docs/view.md).
+    #[arg(long, value_name = "ADDR")]
+    pub view: Option<std::net::SocketAddr>,
 }
 
 /// Flags of `sim-client compare`.
@@ -245,6 +249,9 @@ fn interrupt_on_ctrl_c(interrupt: crate::interrupt::Interrupt) {
 /// # Errors
 /// Anything that stops the simulator from running (bad scenario, zenoh, no planner).
 pub async fn run(args: RunArgs) -> anyhow::Result<RunOutcome> {
+    if let Some(path) = &args.render {
+        render::check_path(path)?;
+    }
     let scenario = Arc::new(Scenario::load(&args.scenario)?);
     let interrupt = crate::interrupt::Interrupt::default();
     interrupt_on_ctrl_c(interrupt.clone());
@@ -272,6 +279,15 @@ pub async fn run(args: RunArgs) -> anyhow::Result<RunOutcome> {
     };
     let config = zargs.to_config()?;
     let session = zenoh::open(config).await.map_err(|e| anyhow::anyhow!("zenoh open: {e}"))?;
+    let view = match args.view {
+        Some(http) => {
+            let settings = nomopp_view::ViewSettings { prefix: args.prefix.clone(), http, ..Default::default() };
+            let v = nomopp_view::View::start(&session, settings).await.map_err(|e| anyhow::anyhow!("view: {e}"))?;
+            eprintln!("live view: {}", v.url());
+            Some(v)
+        }
+        None => None,
+    };
     let patience = Duration::try_from_secs_f64(args.planner_wait_s).map_err(|_| anyhow::anyhow!("--planner-wait-s must be a non-negative number"))?;
     let cfg = RunConfig {
         runs: args.runs.max(1),
@@ -288,6 +304,9 @@ pub async fn run(args: RunArgs) -> anyhow::Result<RunOutcome> {
         progress: !args.no_progress,
     };
     let result = run_scenario(session.clone(), scenario.clone(), &cfg).await;
+    if let Some(v) = view {
+        v.stop().await;
+    }
     let _ = session.close().await;
     if let Some(p) = embedded {
         p.stop().await;
@@ -311,7 +330,8 @@ pub async fn run(args: RunArgs) -> anyhow::Result<RunOutcome> {
     }
     if let Some(path) = args.render.as_ref().filter(|_| !report.per_run.is_empty()) {
         let title = format!("{} (run 0, seed {}{})", scenario.name, args.seed, if report.interrupted { ", interrupted" } else { "" });
-        render::write(path, &scenario.grid, &trace, &title)?;
+        let outcome = report.per_run.first().map(|r| render::Outcome::of_run(r, &trace));
+        render::write(path, &scenario.grid, &trace, &title, outcome.as_ref())?;
         out.say(&format!("picture written to {}\n", path.display()));
     }
     Ok(if report.interrupted {
