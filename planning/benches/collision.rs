@@ -16,7 +16,7 @@
 //! passes within 1 mm of the radius is skipped as undecidable by sampling). The bench panics
 //! on a mismatch.
 //!
-//! `cargo bench -p planner-service --no-default-features --bench collision`
+//! `cargo bench -p nomopp-planning --bench collision`
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use nomopp_planning::collision::Env;
 use nomopp_planning::grid::{generate, OccupancyGrid};

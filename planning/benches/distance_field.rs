@@ -11,7 +11,7 @@
 //! bench panics on a mismatch, so it also checks correctness. Criterion then times
 //! `DistanceField::new` per map, with cells as the throughput unit.
 //!
-//! `cargo bench -p planner-service --no-default-features --bench distance_field`
+//! `cargo bench -p nomopp-planning --bench distance_field`
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use nomopp_planning::grid::{generate, DistanceField, OccupancyGrid};
 use rand::{Rng, SeedableRng};

@@ -26,7 +26,7 @@
 //! query). The table gives, per map, the best pass's mean time
 //! per scenario; then over all rows the best and median pass and the range of the
 //! per-pass ratios. Criterion then times each map's scenario set per implementation.
-//! Run with `cargo bench -p planner-service --no-default-features --bench grid_astar`.
+//! Run with `cargo bench -p nomopp-planning --bench grid_astar`.
 //!
 //! `NOMOPP_GRID_BENCH_ONLY=NAME` (one of the names in the table, or `none`) runs just that
 //! implementation once over all rows, unchecked, inside `one_pass`: for

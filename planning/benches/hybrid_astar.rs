@@ -11,7 +11,7 @@
 //! checked against the path contract before anything is timed. Then criterion times each
 //! case. Environments (distance fields) are built once, outside the timings; the per-query
 //! 2-D obstacle search is inside them. Run with
-//! `cargo bench -p planner-service --no-default-features --bench hybrid_astar`.
+//! `cargo bench -p nomopp-planning --bench hybrid_astar`.
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use nomopp_planning::collision::Env;
 use nomopp_planning::grid::generate::{self, World};

@@ -9,7 +9,7 @@
 //! in (search time only: building that map's distance field is left out, which favours the
 //! full replan).
 //!
-//! `cargo bench -p planner-service --no-default-features --bench repair`
+//! `cargo bench -p nomopp-planning --bench repair`
 use nomopp_planning::collision::Env;
 use nomopp_planning::geom::Pose;
 use nomopp_planning::grid::generate;

@@ -15,7 +15,7 @@
 //!   cap lifted so the time budget is what stops it), each with length and planning time.
 //!
 //! Run (no zenoh):
-//! `CARGO_TARGET_DIR=/work/target-ompl cargo run --release -p planner-service --no-default-features --example export_worlds -- OUTDIR [--seeds N] [--budgets 1,5]`
+//! `CARGO_TARGET_DIR=/work/target-ompl cargo run --release -p nomopp-planning --example export_worlds -- OUTDIR [--seeds N] [--budgets 1,5]`
 use nomopp_proto::msg::PlannerKind;
 use nomopp_planning::geom::Pose;
 use nomopp_planning::grid::generate::{maze, warehouse, World};

@@ -3,7 +3,7 @@
 //! A* corner to corner for a robot of radius 0.3 m at 0.05 m cells, and prints the peak
 //! resident set (`VmHWM` from `/proc/self/status`) after each step.
 //!
-//! `cargo run --release -p planner-service --no-default-features --example peak_memory`
+//! `cargo run --release -p nomopp-planning --example peak_memory`
 use nomopp_planning::collision::Env;
 use nomopp_planning::geom::Pose;
 use nomopp_planning::grid::OccupancyGrid;

@@ -4,7 +4,7 @@
 //! the choice documented in `search/rrt.rs` and bench/ompl/README.md).
 //!
 //! Run (no zenoh, seconds):
-//! `cargo run --release -p planner-service --no-default-features --example rrt_variants -- [--seeds N]`
+//! `cargo run --release -p nomopp-planning --example rrt_variants -- [--seeds N]`
 use nomopp_proto::msg::PlannerKind;
 use nomopp_planning::grid::generate::{maze, warehouse};
 use nomopp_planning::search::rrt::{Extension, Rrt, RrtParams};

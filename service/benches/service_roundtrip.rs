@@ -2,7 +2,7 @@
 //! sustained plans per second, and resident memory with big maps loaded.
 //!
 //! ```text
-//! CARGO_TARGET_DIR=/work/target-service cargo bench -p planner-service --bench service_roundtrip
+//! CARGO_TARGET_DIR=/work/target-service cargo bench -p nomopp-service --bench service_roundtrip
 //! ```
 //! (a) overhead = plan round trip - planning_time_s, median over sequential queries on a small
 //!     map, against the round trip of a trivial echo queryable with the same payload (target: at

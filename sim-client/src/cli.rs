@@ -29,7 +29,7 @@ pub enum Command {
     Run(RunArgs),
     /// The paper's comparison (Tables III-IV, Figs. 7-10): NO-MOPP against RRT and RRT*.
     Compare(CompareArgs),
-    /// Print a built-in scenario (complex-maze, warehouse-pickup, fleet) as a scenario file.
+    /// Print a built-in scenario (complex-maze, warehouse-pickup, fleet, fleet-swap, fleet-large) as a scenario file.
     Show {
         /// The built-in's name.
         name: String,
@@ -39,7 +39,7 @@ pub enum Command {
 /// Flags of `sim-client run`.
 #[derive(Debug, Clone, Args)]
 pub struct RunArgs {
-    /// A built-in scenario (complex-maze, warehouse-pickup, fleet) or a scenario file (.json).
+    /// A built-in scenario (complex-maze, warehouse-pickup, fleet, fleet-swap, fleet-large) or a scenario file (.json).
     #[arg(long)]
     pub scenario: String,
     /// zenoh flags.
