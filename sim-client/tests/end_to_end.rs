@@ -244,8 +244,11 @@ async fn robots_stop_when_the_planner_goes_and_resume_when_it_is_back() {
     assert_eq!(report.success_rate, 1.0, "{:#?}", report.per_run);
     let r = &report.per_run[0].robot_outcomes[0];
     assert!(r.replans >= 1, "{r:?}");
-    // It stood still while the planner was away: its drive took longer than the drive alone.
-    assert!(r.execution_time_s > 12.5, "{r:?} lost at {lost_at:?}");
+    // It came to a standstill while the planner was away (however short the outage was in
+    // simulated time), and drove on only once it was back.
+    let at = |kind: &str| trace.robots[0].events.iter().find(|e| e.kind == kind).map(|e| e.t);
+    let (halted, back) = (at("halted").expect("halted while the planner was away"), at("planner_back").expect("planner back"));
+    assert!(lost_at.t <= halted && halted <= back, "lost {lost_at:?}, halted at {halted}, back at {back}");
     let _ = session.close().await;
     second.stop().await;
 }
