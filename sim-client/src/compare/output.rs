@@ -23,6 +23,54 @@ pub enum OutputError {
     /// JSON encoding failed.
     #[error("compare.json: {0}")]
     Json(#[from] serde_json::Error),
+    /// CSV encoding failed.
+    #[error("csv: {0}")]
+    Csv(#[from] csv::Error),
+}
+
+/// One row of `iterations.csv`: its field names are the columns, so the header cannot drift
+/// from the rows.
+#[derive(Debug, serde::Serialize)]
+struct IterationRow<'a> {
+    scenario: &'a str,
+    method: &'static str,
+    iteration: u32,
+    seed: u64,
+    start_x: f64,
+    start_y: f64,
+    start_theta: f64,
+    direct_distance_m: f64,
+    reached_goal: bool,
+    success: bool,
+    path_length_m: f64,
+    global_path_length_m: f64,
+    execution_time_s: f64,
+    global_planning_time_s: f64,
+    replanning_time_s: f64,
+    drive_time_s: Option<f64>,
+    collisions: u32,
+    replans: f64,
+    waits: f64,
+    failure: &'a str,
+    protocol: String,
+}
+
+/// One row of `summary.csv`.
+#[derive(Debug, serde::Serialize)]
+struct SummaryRow<'a> {
+    scenario: &'a str,
+    method: &'static str,
+    iterations: u32,
+    reached: u32,
+    successes: u32,
+    success_rate: f64,
+    path_length_mean_m: f64,
+    path_length_std_m: f64,
+    execution_time_mean_s: f64,
+    execution_time_p50_s: f64,
+    execution_time_p95_s: f64,
+    paper_path_length_mean_m: Option<f64>,
+    paper_execution_time_mean_s: Option<f64>,
 }
 
 /// The columns of `iterations.csv`.
@@ -40,78 +88,67 @@ pub const SUMMARY_COLUMNS: [&str; 13] = [
     "paper_path_length_mean_m", "paper_execution_time_mean_s",
 ];
 
-/// One CSV field: quoted when it holds a comma, a quote or a line break.
-pub fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
+/// Rows as CSV text with a header from the row type (`csv` quotes what needs quoting).
+fn to_csv<T: serde::Serialize>(rows: impl IntoIterator<Item = T>) -> Result<String, OutputError> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r)?;
     }
-}
-
-fn row(fields: &[String]) -> String {
-    let mut line = fields.iter().map(|f| csv_field(f)).collect::<Vec<_>>().join(",");
-    line.push('\n');
-    line
+    let bytes = w.into_inner().map_err(|e| OutputError::Csv(e.into_error().into()))?;
+    String::from_utf8(bytes).map_err(|e| OutputError::Csv(csv::Error::from(std::io::Error::new(std::io::ErrorKind::InvalidData, e))))
 }
 
 /// `iterations.csv` as text.
-pub fn iterations_csv(c: &Comparison) -> String {
-    let mut s = row(&ITERATION_COLUMNS.map(String::from));
-    for sc in &c.scenarios {
-        for i in &sc.iterations {
-            s += &row(&[
-                i.scenario.clone(),
-                i.method.id().into(),
-                i.iteration.to_string(),
-                i.seed.to_string(),
-                i.start.x.to_string(),
-                i.start.y.to_string(),
-                i.start.theta.to_string(),
-                i.direct_distance_m.to_string(),
-                i.reached_goal.to_string(),
-                i.success.to_string(),
-                i.path_length_m.to_string(),
-                i.global_path_length_m.to_string(),
-                i.execution_time_s.to_string(),
-                i.global_planning_time_s.to_string(),
-                i.replanning_time_s.to_string(),
-                i.drive_time_s.map(|v| v.to_string()).unwrap_or_default(),
-                i.collisions.to_string(),
-                i.replans.to_string(),
-                i.waits.to_string(),
-                i.failure.clone().unwrap_or_default(),
-                if i.method == super::Method::NoMopp { "simulated".into() } else { c.baselines.to_string() },
-            ]);
-        }
-    }
-    s
+///
+/// # Errors
+/// [`OutputError::Csv`] (a field the writer cannot encode).
+pub fn iterations_csv(c: &Comparison) -> Result<String, OutputError> {
+    let protocol = c.baselines.to_string();
+    to_csv(c.scenarios.iter().flat_map(|sc| &sc.iterations).map(|i| IterationRow {
+        scenario: &i.scenario,
+        method: i.method.id(),
+        iteration: i.iteration,
+        seed: i.seed,
+        start_x: i.start.x,
+        start_y: i.start.y,
+        start_theta: i.start.theta,
+        direct_distance_m: i.direct_distance_m,
+        reached_goal: i.reached_goal,
+        success: i.success,
+        path_length_m: i.path_length_m,
+        global_path_length_m: i.global_path_length_m,
+        execution_time_s: i.execution_time_s,
+        global_planning_time_s: i.global_planning_time_s,
+        replanning_time_s: i.replanning_time_s,
+        drive_time_s: i.drive_time_s,
+        collisions: i.collisions,
+        replans: i.replans,
+        waits: i.waits,
+        failure: i.failure.as_deref().unwrap_or(""),
+        protocol: if i.method == super::Method::NoMopp { "simulated".into() } else { protocol.clone() },
+    }))
 }
 
 /// `summary.csv` as text.
-pub fn summary_csv(c: &Comparison) -> String {
-    let mut s = row(&SUMMARY_COLUMNS.map(String::from));
-    for sc in &c.scenarios {
-        for m in &sc.methods {
-            let opt = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
-            s += &row(&[
-                sc.scenario.clone(),
-                m.method.id().into(),
-                m.iterations.to_string(),
-                m.reached.to_string(),
-                m.successes.to_string(),
-                m.success_rate.to_string(),
-                m.path_length_mean_m.to_string(),
-                m.path_length_std_m.to_string(),
-                m.execution_time_mean_s.to_string(),
-                m.execution_time_p50_s.to_string(),
-                m.execution_time_p95_s.to_string(),
-                opt(m.paper.map(|p| p.path_length_mean_m)),
-                opt(m.paper.map(|p| p.execution_time_mean_s)),
-            ]);
-        }
-    }
-    s
+///
+/// # Errors
+/// [`OutputError::Csv`].
+pub fn summary_csv(c: &Comparison) -> Result<String, OutputError> {
+    to_csv(c.scenarios.iter().flat_map(|sc| sc.methods.iter().map(move |m| (sc, m))).map(|(sc, m)| SummaryRow {
+        scenario: &sc.scenario,
+        method: m.method.id(),
+        iterations: m.iterations,
+        reached: m.reached,
+        successes: m.successes,
+        success_rate: m.success_rate,
+        path_length_mean_m: m.path_length_mean_m,
+        path_length_std_m: m.path_length_std_m,
+        execution_time_mean_s: m.execution_time_mean_s,
+        execution_time_p50_s: m.execution_time_p50_s,
+        execution_time_p95_s: m.execution_time_p95_s,
+        paper_path_length_mean_m: m.paper.map(|p| p.path_length_mean_m),
+        paper_execution_time_mean_s: m.paper.map(|p| p.execution_time_mean_s),
+    }))
 }
 
 /// The chart files of a scenario: `(length, time)`.
@@ -135,10 +172,10 @@ pub fn write_all(dir: &Path, c: &Comparison) -> Result<Vec<PathBuf>, OutputError
     write(&json, &serde_json::to_string_pretty(c)?)?;
     written.push(json);
     let it = dir.join("iterations.csv");
-    write(&it, &iterations_csv(c))?;
+    write(&it, &iterations_csv(c)?)?;
     written.push(it);
     let su = dir.join("summary.csv");
-    write(&su, &summary_csv(c))?;
+    write(&su, &summary_csv(c)?)?;
     written.push(su);
     for sc in &c.scenarios {
         let (lp, tp) = chart_paths(dir, sc);
@@ -155,9 +192,49 @@ mod tests {
     use super::*;
 
     #[test]
-    fn fields_with_commas_or_quotes_are_quoted() {
-        assert_eq!(csv_field("a"), "a");
-        assert_eq!(csv_field("2 collision(s), timeout"), "\"2 collision(s), timeout\"");
-        assert_eq!(csv_field("say \"x\""), "\"say \"\"x\"\"\"");
+    fn the_row_types_carry_the_documented_columns() {
+        let header = |csv: String| csv.lines().next().unwrap_or_default().split(',').map(str::to_string).collect::<Vec<_>>();
+        let it = IterationRow {
+            scenario: "s",
+            method: "no_mopp",
+            iteration: 0,
+            seed: 1,
+            start_x: 0.0,
+            start_y: 0.0,
+            start_theta: 0.0,
+            direct_distance_m: 1.0,
+            reached_goal: true,
+            success: false,
+            path_length_m: 1.0,
+            global_path_length_m: 1.0,
+            execution_time_s: 1.0,
+            global_planning_time_s: 0.0,
+            replanning_time_s: 0.0,
+            drive_time_s: None,
+            collisions: 2,
+            replans: 0.0,
+            waits: 0.0,
+            failure: "2 collision(s), timeout",
+            protocol: "simulated".into(),
+        };
+        let text = to_csv([it]).unwrap();
+        assert_eq!(header(text.clone()), ITERATION_COLUMNS.map(String::from).to_vec());
+        assert!(text.contains("\"2 collision(s), timeout\""), "a field with a comma is quoted: {text}");
+        let su = SummaryRow {
+            scenario: "s",
+            method: "rrt",
+            iterations: 1,
+            reached: 1,
+            successes: 1,
+            success_rate: 1.0,
+            path_length_mean_m: 1.0,
+            path_length_std_m: 0.0,
+            execution_time_mean_s: 1.0,
+            execution_time_p50_s: 1.0,
+            execution_time_p95_s: 1.0,
+            paper_path_length_mean_m: None,
+            paper_execution_time_mean_s: Some(2.0),
+        };
+        assert_eq!(header(to_csv([su]).unwrap()), SUMMARY_COLUMNS.map(String::from).to_vec());
     }
 }
