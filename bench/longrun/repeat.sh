@@ -6,6 +6,7 @@
 #
 #   bash bench/longrun/repeat.sh                 # 10 x warehouse-pickup, then 10 x fleet
 #   RUNS=3 SCENARIOS="fleet" bash bench/longrun/repeat.sh
+#   SKIP_BUILD=1 ...                              # use target/release as it is
 # Output: bench/longrun/out/repeat.csv (one row per simulator run) and the status at the end.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -14,7 +15,7 @@ mkdir -p "$out"
 runs=${RUNS:-10}
 scenarios=${SCENARIOS:-"warehouse-pickup fleet"}
 speedup=${SPEEDUP:-20}
-cargo build --release -p planner-service -p sim-client --bins
+[[ "${SKIP_BUILD:-0}" == 1 ]] || cargo build --release -p planner-service -p sim-client --bins
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
 ep="tcp/127.0.0.1:$port"
 ./target/release/planner-service serve --no-multicast-scouting -l "$ep" --robot-timeout-s 5 \
