@@ -3,14 +3,16 @@
 use super::*;
 use crate::predict::cumulative_arc;
 
-fn line(from: (f64, f64), to: (f64, f64), step: f64) -> Vec<Pose> {
+/// A straight path from `from` to `to`, poses `step` metres apart or less, headed along it.
+pub(crate) fn line(from: (f64, f64), to: (f64, f64), step: f64) -> Vec<Pose> {
     let (dx, dy) = (to.0 - from.0, to.1 - from.1);
     let n = ((dx.hypot(dy)) / step).ceil() as usize;
     let th = dy.atan2(dx);
     (0..=n).map(|i| Pose::new(from.0 + dx * i as f64 / n as f64, from.1 + dy * i as f64 / n as f64, th)).collect()
 }
 
-fn joined(parts: &[Vec<Pose>]) -> Vec<Pose> {
+/// Paths joined end to start (each joint pose once).
+pub(crate) fn joined(parts: &[Vec<Pose>]) -> Vec<Pose> {
     let mut out: Vec<Pose> = Vec::new();
     for p in parts {
         let skip = usize::from(!out.is_empty());

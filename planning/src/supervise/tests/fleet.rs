@@ -5,6 +5,7 @@
 use super::*;
 use crate::collision::Env;
 use crate::predict::{cumulative_arc, point_at_measured, project_onto_measured};
+use crate::schedule::tests::joined;
 use nomopp_proto::msg::ReplanAction;
 
 const R: f64 = 0.3;
@@ -12,19 +13,7 @@ const DT: f64 = 0.02;
 const DECEL: f64 = 1.5;
 
 fn line(from: (f64, f64), to: (f64, f64)) -> Vec<Pose> {
-    let (dx, dy) = (to.0 - from.0, to.1 - from.1);
-    let n = ((dx.hypot(dy)) / 0.1).ceil() as usize;
-    let th = dy.atan2(dx);
-    (0..=n).map(|i| Pose::new(from.0 + dx * i as f64 / n as f64, from.1 + dy * i as f64 / n as f64, th)).collect()
-}
-
-fn joined(parts: &[Vec<Pose>]) -> Vec<Pose> {
-    let mut out: Vec<Pose> = Vec::new();
-    for p in parts {
-        let skip = usize::from(!out.is_empty());
-        out.extend_from_slice(&p[skip..]);
-    }
-    out
+    crate::schedule::tests::line(from, to, 0.1)
 }
 
 /// A simulated robot.
