@@ -1,7 +1,7 @@
 //! The simulator as a zenoh client of the planner: plan queries with retry and backoff, and
 //! the planner's liveliness.
 //!
-//! A get with no matching queryable returns no reply at once (ZENOH-NOTES.md), so "no reply"
+//! In zenoh 1.10 a get that matches no queryable ends at once with no reply, so "no reply"
 //! means "no planner yet": [`request_plan`] retries with exponential backoff (50 ms doubling
 //! to 1 s) until its patience runs out. An `overloaded` answer is retried the same way; any
 //! other Error reply is final and returned as data, never a panic.

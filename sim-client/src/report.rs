@@ -1,4 +1,4 @@
-//! The Simulator report of the contract (PROTOCOL.md, "Simulator report") and the printed
+//! The Simulator report of the contract (docs/protocol.md, "Simulator report") and the printed
 //! table shaped like the paper's Tables I-II.
 //!
 //! Per run, each figure is the mean over the run's robots (for the one-robot case studies:
