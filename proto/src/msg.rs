@@ -397,6 +397,10 @@ pub struct PlanRequestExt {
     /// Clearance preference for `hybrid_astar` (absent: none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub clearance: Option<ClearancePreference>,
+    /// Plan around the robots and obstacles of the map that stand still now, as blocked
+    /// discs (docs/protocol.md, "Planning around what stands"). Default false.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub avoid_standing: bool,
 }
 
 impl PlanRequestExt {
@@ -410,6 +414,7 @@ impl PlanRequestExt {
             goal_heading: None,
             best_effort: false,
             clearance: None,
+            avoid_standing: false,
         }
     }
 }

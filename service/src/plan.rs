@@ -14,8 +14,10 @@ use super::settings::Settings;
 use super::stats::ServiceStats;
 use super::workers::{Admitted, JobError, Pool};
 use super::world::{MapVersion, TrackedPlan, World};
+use nomopp_planning::collision::Env;
+use nomopp_planning::grid::blockers::{self, StandingDisc};
 use nomopp_planning::search::{planner_for_request, Budget, PlanOptions, Problem, RobotModel};
-use nomopp_proto::msg::{PlanRequestExt, PlanResponse, PlanResponseExt};
+use nomopp_proto::msg::{PlanRequestExt, PlanResponse, PlanResponseExt, RobotParams};
 use nomopp_proto::{keys, validate, Error, ErrorCode};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -159,6 +161,24 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
     });
 }
 
+/// What `robot_id` plans around with `avoid_standing`: the other robots on `map_id` whose
+/// latest state stands (radius from their tracked plan's request, else the default) and
+/// the obstacles that stand, each grown by [`blockers::MARGIN_M`]; a disc the robot's
+/// start or goal disc touches is left out.
+fn standing_discs(world: &World, map_id: &str, robot_id: &str, problem: &Problem) -> Vec<StandingDisc> {
+    let robots = world.robot_states().into_iter().filter(|(id, s)| id != robot_id && s.map_id == map_id && s.speed.abs() < blockers::STANDING_SPEED_MPS).map(|(id, s)| {
+        let radius = world.tracked_plan(&id).map_or(RobotParams::DEFAULT_RADIUS_M, |p| p.robot.radius_m());
+        StandingDisc { x: s.pose.x, y: s.pose.y, radius: radius + blockers::MARGIN_M }
+    });
+    let obstacles = world
+        .obstacles(map_id)
+        .into_iter()
+        .filter(|(_, o)| o.vx.hypot(o.vy) < blockers::STANDING_SPEED_MPS)
+        .map(|(_, o)| StandingDisc { x: o.x, y: o.y, radius: o.radius + blockers::MARGIN_M });
+    let r = problem.robot.radius_m;
+    robots.chain(obstacles).filter(|d| !d.touches(problem.start.x, problem.start.y, r) && !d.touches(problem.goal.x, problem.goal.y, r)).collect()
+}
+
 /// Plans one request; `Ok(None)` when it names a map this shard does not serve.
 async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending: Pending) -> Result<Option<PlanResponseExt>, Error> {
     let (ext, map) = match pending {
@@ -179,6 +199,7 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
     };
     let planner = planner_for_request(&ext).map_err(|e| e.to_wire())?;
     let options = PlanOptions::from_request(&ext);
+    let avoid_standing = ext.avoid_standing;
     let req = ext.base;
     let map = match map {
         Some(m) => m,
@@ -203,9 +224,17 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
     let cancel = admitted.cancel_flag();
     let allow_unknown = req.allow_unknown;
     let job_map = map.clone();
+    let standing = if avoid_standing { standing_discs(&ctx.world, &req.map_id, &robot_id, &problem) } else { Vec::new() };
     let (result, planning_time_s) = admitted
         .run(move || {
-            let env = job_map.env_for(allow_unknown);
+            let base = job_map.env_for(allow_unknown);
+            let around;
+            let env = if standing.is_empty() {
+                base
+            } else {
+                around = Env::new(Arc::new(blockers::with_standing(base.grid(), &standing)), allow_unknown);
+                &around
+            };
             let budget = Budget::with_time_limit(limit_s).with_cancel(cancel);
             let t0 = Instant::now();
             let r = planner.plan_with(&problem, env, &budget, &options);

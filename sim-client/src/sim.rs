@@ -357,12 +357,25 @@ impl Sim {
         let req = r.request(&self.scenario.map_id, &self.opts);
         let (gen, tx, patience) = (r.generation, tx.clone(), self.opts.planner_patience);
         tokio::spawn(async move {
+            // A re-plan goes around the robots and obstacles that stand now (a robot stopped
+            // head-on by another in a one-lane aisle is sent another way, not back into it).
             // Forward first: backing up is slower and a car tracks a path less closely
-            // backward; the reverse extension is the way out when forward finds none.
-            let forward = PlanRequestExt { reverse: None, ..req.clone() };
-            let mut res = net::request_plan(&session, &prefix, &id, &forward, patience).await;
-            if req.reverse.is_some() && matches!(&res, Err(f) if f.code == "no_path" || f.code == "timeout") {
-                res = net::request_plan(&session, &prefix, &id, &req, patience).await;
+            // backward; the reverse extension is the way out when forward finds none. When
+            // neither finds a way around, the plan on the map alone (the tracker then holds
+            // the robot until the way is clear).
+            let around = PlanRequestExt { avoid_standing: true, ..req.clone() };
+            let mut later = Vec::new();
+            if req.reverse.is_some() {
+                later.push(around.clone());
+            }
+            later.push(PlanRequestExt { reverse: None, ..req });
+            let first = PlanRequestExt { reverse: None, ..around };
+            let mut res = net::request_plan(&session, &prefix, &id, &first, patience).await;
+            for next in &later {
+                if !matches!(&res, Err(f) if f.code == "no_path" || f.code == "timeout") {
+                    break;
+                }
+                res = net::request_plan(&session, &prefix, &id, next, patience).await;
             }
             let _ = tx.send((i, gen, res));
         });

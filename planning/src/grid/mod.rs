@@ -4,6 +4,7 @@
 //! Cell `(cx, cy)` covers `x in [origin.x + cx*res, origin.x + (cx+1)*res)` and the same in y;
 //! its value is `data[cy*width + cx]`: 0..49 free, 50..100 occupied, -1 unknown (blocked
 //! unless the caller allows unknown cells).
+pub mod blockers;
 pub mod distance;
 pub mod generate;
 pub mod load;
