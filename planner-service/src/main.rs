@@ -155,17 +155,27 @@ fn run(command: Command) -> Result<ExitCode, Failure> {
             }
             let config = args.zenoh.to_config().map_err(|e| Failure::Usage(e.to_string()))?;
             let settings = args.settings().map_err(Failure::Usage)?;
+            let front = args.ros2_front(&settings).map_err(Failure::Usage)?;
+            let front_config = match front {
+                Some(_) => Some(args.ros2_zenoh_config().map_err(Failure::Usage)?),
+                None => None,
+            };
             let deadline = serve::exit_deadline(settings.shutdown_grace);
             let shutdown = async move {
                 nomopp_service::shutdown::signal().await;
                 serve::exit_watchdog(deadline);
             };
             let rt = runtime()?;
-            let result = rt.block_on(nomopp_service::run(config, settings, shutdown));
+            let result = rt.block_on(async move {
+                match (front, front_config) {
+                    (Some(front), Some(front_config)) => serve::run_with_ros2(config, settings, front_config, front, shutdown).await,
+                    _ => nomopp_service::run(config, settings, shutdown).await.map_err(|e| e.to_string()),
+                }
+            });
             // A planning thread abandoned at shutdown must not hold the process: dropping
             // the runtime would wait for it, this waits 1 s and leaves it to the exit.
             rt.shutdown_timeout(std::time::Duration::from_secs(1));
-            result.map_err(|e| Failure::Run(e.to_string()))?;
+            result.map_err(Failure::Run)?;
             Ok(ExitCode::SUCCESS)
         }
     }

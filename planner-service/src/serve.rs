@@ -1,7 +1,8 @@
 //! `planner-service serve`: its flags ([`ServeArgs`], each also read from a `NOMOPP_*`
 //! environment variable) and their translation into the service's [`Settings`], and the
-//! watchdog that bounds how long a shutdown may take ([`exit_watchdog`]).
-use clap::Args;
+//! watchdog that bounds how long a shutdown may take ([`exit_watchdog`]), and the optional
+//! ROS 2 front beside the service ([`run_with_ros2`], `--ros2 rmw-zenoh`, docs/ros2.md).
+use clap::{Args, ValueEnum};
 use nomopp_net::CommonArgs;
 use nomopp_proto::keys;
 use nomopp_proto::validate::Limits;
@@ -97,6 +98,29 @@ pub struct ServeArgs {
     /// Serve only these map ids (comma-separated; sharding, see the module docs) [default: every map].
     #[arg(long, env = "NOMOPP_MAPS", value_delimiter = ',')]
     pub maps: Vec<String>,
+    /// Also serve ROS 2 (docs/ros2.md): `rmw-zenoh` speaks rmw_zenoh's conventions on this
+    /// zenoh network (/map in, the compute_path_to_pose action, /plan out). `bridge` (a DDS
+    /// bridge) is not built. Off by default.
+    #[arg(long, env = "NOMOPP_ROS2", value_enum)]
+    pub ros2: Option<Ros2Mode>,
+    /// ROS domain id of the ROS 2 front.
+    #[arg(long, env = "ROS_DOMAIN_ID", default_value_t = 0)]
+    pub ros_domain_id: u32,
+    /// ROS namespace of the ROS 2 front's node and names (empty: none).
+    #[arg(long, env = "NOMOPP_ROS_NAMESPACE", default_value = "")]
+    pub ros_namespace: String,
+    /// The map id under which the ROS 2 front installs /map.
+    #[arg(long, env = "NOMOPP_ROS_MAP_ID", default_value = "ros")]
+    pub ros_map_id: String,
+}
+
+/// How `serve` reaches ROS 2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Ros2Mode {
+    /// rmw_zenoh's key expressions, attachments and liveliness tokens on this zenoh network.
+    RmwZenoh,
+    /// A DDS bridge (zenoh-bridge-ros2dds); not built.
+    Bridge,
 }
 
 /// How long `serve` may take to stop after Ctrl-C / SIGTERM before [`exit_watchdog`] ends
@@ -186,6 +210,131 @@ impl ServeArgs {
     }
 }
 
+impl ServeArgs {
+    /// The ROS 2 front's settings, when `--ros2 rmw-zenoh` asks for one.
+    ///
+    /// # Errors
+    /// A message for `--ros2 bridge` (not built) or unusable `--ros-*` values.
+    pub fn ros2_front(&self, settings: &Settings) -> Result<Option<nomopp_ros2::FrontSettings>, String> {
+        match self.ros2 {
+            None => Ok(None),
+            Some(Ros2Mode::Bridge) => Err("--ros2 bridge is not available in this build: only --ros2 rmw-zenoh is; \
+                 a DDS ROS 2 graph can reach it through zenoh-bridge-ros2dds run on its own (docs/ros2.md)"
+                .to_string()),
+            Some(Ros2Mode::RmwZenoh) => {
+                let front = nomopp_ros2::FrontSettings {
+                    prefix: settings.prefix.clone(),
+                    domain_id: self.ros_domain_id,
+                    namespace: self.ros_namespace.clone(),
+                    map_id: self.ros_map_id.clone(),
+                    max_map_bytes: settings.limits.max_payload_bytes,
+                    ..nomopp_ros2::FrontSettings::default()
+                };
+                front.check()?;
+                Ok(Some(front))
+            }
+        }
+    }
+
+    /// The zenoh config of the ROS 2 front's own session: the same flags, but a client that
+    /// connects to the service's own listen endpoints (on loopback) and to its `-e`
+    /// endpoints, listening nowhere (the service holds the listen ports). A client is
+    /// routed by the peer or router it connects to, so ROS nodes that reach the service
+    /// reach the front.
+    ///
+    /// # Errors
+    /// A message when there is nothing to connect to (every listen port 0, no `-e`, and
+    /// multicast scouting off) or zenoh refuses a value.
+    pub fn ros2_zenoh_config(&self) -> Result<zenoh::Config, String> {
+        let mut config = self.zenoh.to_config().map_err(|e| e.to_string())?;
+        let mut targets = self.zenoh.connect.clone();
+        targets.extend(self.zenoh.listen.iter().filter_map(|l| loopback_endpoint(l)));
+        if targets.is_empty() {
+            if self.zenoh.no_multicast_scouting {
+                return Err("--ros2 needs a listen endpoint with a fixed port (-l tcp/127.0.0.1:7447) or a connect endpoint (-e) \
+                     so that the ROS 2 front can reach the service"
+                    .to_string());
+            }
+            // Multicast scouting finds the service, as it finds everyone else.
+            return Ok(config);
+        }
+        let list = format!("[{}]", targets.iter().map(|t| serde_json::Value::String(t.clone()).to_string()).collect::<Vec<_>>().join(","));
+        for (key, value) in [
+            ("mode", r#""client""#.to_string()),
+            ("listen/endpoints", "[]".to_string()),
+            ("connect/endpoints", list),
+            // Retry until the service listens (they start together).
+            ("connect/timeout_ms", "-1".to_string()),
+            ("scouting/multicast/enabled", "false".to_string()),
+        ] {
+            config.insert_json5(key, &value).map_err(|e| format!("ROS 2 front zenoh config {key}: {e}"))?;
+        }
+        Ok(config)
+    }
+}
+
+/// `tcp/HOST:PORT` of a listen endpoint with a fixed port, as a loopback connect endpoint
+/// (`0.0.0.0` becomes `127.0.0.1`, `[::]` becomes `[::1]`); `None` for port 0 or another
+/// protocol.
+fn loopback_endpoint(listen: &str) -> Option<String> {
+    let rest = listen.strip_prefix("tcp/")?;
+    let addr = rest.split('#').next().unwrap_or(rest);
+    let (host, port) = addr.rsplit_once(':')?;
+    if port.parse::<u16>().ok()? == 0 {
+        return None;
+    }
+    let host = match host {
+        "0.0.0.0" => "127.0.0.1",
+        "[::]" => "[::1]",
+        h => h,
+    };
+    Some(format!("tcp/{host}:{port}"))
+}
+
+/// Runs the service and the ROS 2 front beside it until `shutdown` completes; when either
+/// stops, the other is stopped too.
+///
+/// # Errors
+/// The service's error, else the front's, as a message.
+pub async fn run_with_ros2(
+    config: zenoh::Config,
+    settings: Settings,
+    front_config: zenoh::Config,
+    front: nomopp_ros2::FrontSettings,
+    shutdown: impl std::future::Future<Output = ()>,
+) -> Result<(), String> {
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
+        let _ = rx.wait_for(|s| *s).await;
+    };
+    let service = async {
+        let r = nomopp_service::run(config, settings, stopped(stop_rx.clone())).await.map_err(|e| e.to_string());
+        let _ = stop_tx.send(true);
+        r
+    };
+    let ros = async {
+        let r = match zenoh::open(front_config).await {
+            Ok(session) => {
+                let r = nomopp_ros2::run(session.clone(), front, stopped(stop_rx.clone())).await.map_err(|e| e.to_string());
+                if let Err(e) = session.close().await {
+                    tracing::warn!(error = %e, "closing the ROS 2 front's session failed");
+                }
+                r
+            }
+            Err(e) => Err(format!("ROS 2 front: zenoh open: {e}")),
+        };
+        let _ = stop_tx.send(true);
+        r
+    };
+    let signal = async {
+        tokio::select! {
+            () = shutdown => { let _ = stop_tx.send(true); }
+            () = stopped(stop_rx.clone()) => {}
+        }
+    };
+    let (service, ros, ()) = tokio::join!(service, ros, signal);
+    service.and(ros)
+}
 
 #[cfg(test)]
 mod tests {
@@ -209,5 +358,25 @@ mod tests {
         let cli = Cli::try_parse_from(["x", "--workers", "3", "--queue-depth", "0", "--prefix", "t/1", "--instance", "i"]).unwrap();
         let s = cli.serve.settings().unwrap();
         assert_eq!((s.workers, s.queue_depth, s.prefix.as_str()), (3, 0, "t/1"));
+    }
+
+    #[test]
+    fn ros2_flags() {
+        let cli = Cli::try_parse_from(["x", "--instance", "i"]).unwrap();
+        assert_eq!(cli.serve.ros2_front(&cli.serve.settings().unwrap()).unwrap(), None);
+        let cli = Cli::try_parse_from(["x", "--instance", "i", "--ros2", "bridge"]).unwrap();
+        assert!(cli.serve.ros2_front(&cli.serve.settings().unwrap()).unwrap_err().contains("not available"));
+        let cli = Cli::try_parse_from(["x", "--instance", "i", "--ros2", "rmw-zenoh", "--ros-domain-id", "7", "--ros-namespace", "r1",
+            "--ros-map-id", "floor2", "-l", "tcp/0.0.0.0:7447", "--no-multicast-scouting"]).unwrap();
+        let front = cli.serve.ros2_front(&cli.serve.settings().unwrap()).unwrap().unwrap();
+        assert_eq!((front.domain_id, front.namespace.as_str(), front.map_id.as_str()), (7, "r1", "floor2"));
+        assert!(cli.serve.ros2_zenoh_config().is_ok());
+        let cli = Cli::try_parse_from(["x", "--instance", "i", "--ros2", "rmw-zenoh", "--ros-map-id", "a/b"]).unwrap();
+        assert!(cli.serve.ros2_front(&cli.serve.settings().unwrap()).is_err());
+        let cli = Cli::try_parse_from(["x", "--ros2", "rmw-zenoh", "-l", "tcp/127.0.0.1:0", "--no-multicast-scouting"]).unwrap();
+        assert!(cli.serve.ros2_zenoh_config().is_err());
+        assert_eq!(loopback_endpoint("tcp/0.0.0.0:7447"), Some("tcp/127.0.0.1:7447".into()));
+        assert_eq!(loopback_endpoint("tcp/[::]:7447"), Some("tcp/[::1]:7447".into()));
+        assert_eq!(loopback_endpoint("tcp/127.0.0.1:0"), None);
     }
 }
