@@ -37,7 +37,10 @@ use tokio::sync::{watch, Semaphore};
 use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::query::Query;
 use zenoh::Session;
-use zenoh_ext::{AdvancedPublisherBuilderExt, AdvancedSubscriberBuilderExt, CacheConfig, HistoryConfig};
+use zenoh_ext::{AdvancedPublisherBuilderExt, AdvancedSubscriberBuilderExt, CacheConfig, HistoryConfig, MissDetectionConfig};
+
+/// rmw_zenoh's heartbeat period of a RELIABLE + TRANSIENT_LOCAL publisher's miss detection.
+pub const SAMPLE_MISS_HEARTBEAT: Duration = Duration::from_millis(500);
 
 /// What the front is and how much it accepts.
 #[derive(Debug, Clone, PartialEq)]
@@ -371,6 +374,9 @@ pub async fn run_with_stats(
     let status_pub = session
         .declare_publisher(keys.status.clone())
         .cache(CacheConfig::default().max_samples(1))
+        // As rmw_zenoh for RELIABLE + TRANSIENT_LOCAL (it also spares the session from
+        // needing `timestamping` enabled).
+        .sample_miss_detection(MissDetectionConfig::default().sporadic_heartbeat(SAMPLE_MISS_HEARTBEAT))
         .publisher_detection()
         .await
         .map_err(zerr("declare status publisher"))?;
@@ -601,13 +607,14 @@ fn get_result(shared: &Arc<Shared>, query: Query, att: Attachment, req: cdr::Get
     let timeout = shared.settings.plan_timeout + Duration::from_secs(5);
     tokio::spawn(async move {
         let _permit = permit;
-        let waited = tokio::time::timeout(timeout, outcome.wait_for(|o| o.is_some())).await;
-        let response = match waited {
-            Ok(Ok(o)) => match o.clone() {
-                Some((status, result)) => cdr::GetResultResponse { status, result },
-                None => cdr::GetResultResponse { status: GoalStatus::STATUS_UNKNOWN, ..Default::default() },
-            },
-            _ => cdr::GetResultResponse { status: GoalStatus::STATUS_UNKNOWN, ..Default::default() },
+        // The watch's guard must be gone before the reply is awaited (it is not Send).
+        let ended = match tokio::time::timeout(timeout, outcome.wait_for(|o| o.is_some())).await {
+            Ok(Ok(o)) => o.clone(),
+            _ => None,
+        };
+        let response = match ended {
+            Some((status, result)) => cdr::GetResultResponse { status, result },
+            None => cdr::GetResultResponse { status: GoalStatus::STATUS_UNKNOWN, ..Default::default() },
         };
         reply(&query, att, &response).await;
     });
@@ -629,7 +636,7 @@ async fn publish_status(shared: &Shared) {
     let array = lock(&shared.goals).status_array();
     let Ok(bytes) = cdr::encode(&array) else { return };
     let att = Attachment { sequence_number: next_seq(shared), source_timestamp_ns: naming::now_ns(), source_gid: shared.status_gid };
-    if let Err(e) = shared.status_pub.put(bytes).encoding(Encoding::ZENOH_BYTES).attachment(att.to_zbytes()).await {
+    if let Err(e) = shared.status_pub.put(bytes).attachment(att.to_zbytes()).await {
         tracing::warn!(error = %e, "publishing the action status failed");
     }
 }

@@ -10,11 +10,11 @@ use std::future::IntoFuture;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::Duration;
-use zenoh::bytes::{Encoding, ZBytes};
+use zenoh::bytes::ZBytes;
 use zenoh::query::QueryTarget;
 use zenoh::sample::SampleKind;
 use zenoh::Session;
-use zenoh_ext::{AdvancedPublisherBuilderExt, CacheConfig};
+use zenoh_ext::{AdvancedPublisherBuilderExt, CacheConfig, MissDetectionConfig};
 
 const STEP: Duration = Duration::from_secs(30);
 
@@ -146,7 +146,11 @@ async fn ros_node_plans_through_the_front() {
     let keys = front::ros_keys(&front_settings);
     assert_eq!(keys.map, format!("0/map/nav_msgs::msg::dds_::OccupancyGrid_/{}", naming::type_hash::OCCUPANCY_GRID));
     let g = grid();
-    let map_pub = within("map publisher", node.declare_publisher(keys.map.clone()).cache(CacheConfig::default().max_samples(1)).publisher_detection())
+    let map_pub = within("map publisher", node
+            .declare_publisher(keys.map.clone())
+            .cache(CacheConfig::default().max_samples(1))
+            .sample_miss_detection(MissDetectionConfig::default().sporadic_heartbeat(front::SAMPLE_MISS_HEARTBEAT))
+            .publisher_detection())
         .await
         .expect("map publisher");
     let gid = naming::gid("test-node-map-publisher");

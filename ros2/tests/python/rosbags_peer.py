@@ -162,7 +162,9 @@ def main():
             info=T['nav_msgs/msg/MapMetaData'](map_load_time=Time(sec=1, nanosec=0), resolution=res, width=w, height=h,
                                                origin=Pose(position=Point(x=ox, y=oy, z=0.0), orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0))),
             data=cells)
-        pub = zenoh.ext.declare_advanced_publisher(session, map_key, cache=zenoh.ext.CacheConfig(max_samples=1), publisher_detection=True)
+        pub = zenoh.ext.declare_advanced_publisher(
+            session, map_key, cache=zenoh.ext.CacheConfig(max_samples=1), publisher_detection=True,
+            sample_miss_detection=zenoh.ext.MissDetectionConfig(heartbeat=None, sporadic_heartbeat=0.5))
         pub.put(ts.serialize_cdr(grid, 'nav_msgs/msg/OccupancyGrid'), attachment=node.attachment())
         try:
             got = installed.get(timeout=STEP_S)
