@@ -94,7 +94,7 @@ class Node:
         return reply.ok.payload.to_bytes(), None
 
     def call(self, key, msg, req_type, resp_type):
-        raw, err = self.call_raw(key, self.ts.serialize_cdr(msg, req_type))
+        raw, err = self.call_raw(key, bytes(self.ts.serialize_cdr(msg, req_type)))
         if raw is None:
             raise RuntimeError(f'call on {key}: {err}')
         return self.ts.deserialize_cdr(raw, resp_type)
@@ -165,7 +165,7 @@ def main():
         pub = zenoh.ext.declare_advanced_publisher(
             session, map_key, cache=zenoh.ext.CacheConfig(max_samples=1), publisher_detection=True,
             sample_miss_detection=zenoh.ext.MissDetectionConfig(heartbeat=None, sporadic_heartbeat=0.5))
-        pub.put(ts.serialize_cdr(grid, 'nav_msgs/msg/OccupancyGrid'), attachment=node.attachment())
+        pub.put(bytes(ts.serialize_cdr(grid, 'nav_msgs/msg/OccupancyGrid')), attachment=node.attachment())
         try:
             got = installed.get(timeout=STEP_S)
             check(b'"width":20' in got, 'the front installed /map as the nomopp map')
