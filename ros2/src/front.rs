@@ -185,6 +185,8 @@ impl FrontStats {
 
 fn refuse(counter: &AtomicU64, kind: &'static str, detail: &dyn std::fmt::Display) {
     let n = counter.fetch_add(1, Ordering::Relaxed) + 1;
+    // `is_multiple_of` is newer than the workspace's rust-version (1.85).
+    #[allow(clippy::manual_is_multiple_of)]
     if n <= 10 || n % 100 == 0 {
         tracing::warn!(kind, count = n, "ROS 2 front refused: {detail}");
     }
@@ -590,9 +592,7 @@ fn get_result(shared: &Arc<Shared>, query: Query, att: Attachment, req: cdr::Get
     let outcome = lock(&shared.goals).by_id.get(&req.goal_id).map(|g| g.outcome.subscribe());
     let Some(mut outcome) = outcome else {
         // As rcl_action: an unknown goal gets STATUS_UNKNOWN and an empty result.
-        let shared = shared.clone();
         tokio::spawn(async move {
-            let _ = &shared;
             reply(&query, att, &cdr::GetResultResponse { status: GoalStatus::STATUS_UNKNOWN, ..Default::default() }).await;
         });
         return;
