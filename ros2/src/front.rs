@@ -37,10 +37,13 @@ use tokio::sync::{watch, Semaphore};
 use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::query::Query;
 use zenoh::Session;
-use zenoh_ext::{AdvancedPublisherBuilderExt, AdvancedSubscriberBuilderExt, CacheConfig, HistoryConfig, MissDetectionConfig};
+use zenoh_ext::{AdvancedPublisherBuilderExt, AdvancedSubscriberBuilderExt, CacheConfig, HistoryConfig, MissDetectionConfig, RecoveryConfig};
 
 /// rmw_zenoh's heartbeat period of a RELIABLE + TRANSIENT_LOCAL publisher's miss detection.
 pub const SAMPLE_MISS_HEARTBEAT: Duration = Duration::from_millis(500);
+
+/// How long the `/map` subscription's history query may take (a big map over a slow link).
+const MAP_HISTORY_TIMEOUT: Duration = Duration::from_secs(60);
 
 /// What the front is and how much it accepts.
 #[derive(Debug, Clone, PartialEq)]
@@ -320,7 +323,9 @@ struct Shared {
     status_gid: [u8; 16],
     plan_pub: zenoh::pubsub::Publisher<'static>,
     plan_gid: [u8; 16],
-    seq: AtomicU64,
+    /// Sequence numbers, one series per publisher (rmw_zenoh counts gaps per GID as lost).
+    status_seq: AtomicU64,
+    plan_seq: AtomicU64,
 }
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -395,7 +400,8 @@ pub async fn run_with_stats(
         status_gid,
         plan_pub,
         plan_gid,
-        seq: AtomicU64::new(1),
+        status_seq: AtomicU64::new(1),
+        plan_seq: AtomicU64::new(1),
     });
 
     let (stop_tx, stop_rx) = watch::channel(false);
@@ -418,7 +424,13 @@ pub async fn run_with_stats(
     }
     let map_sub = session
         .declare_subscriber(shared.keys.map.clone())
+        // As rmw_zenoh's RELIABLE + TRANSIENT_LOCAL subscription: history from the caches of
+        // publishers, late ones included, recovery of missed samples on heartbeats, and
+        // detectable itself.
         .history(HistoryConfig::default().detect_late_publishers().max_samples(1))
+        .recovery(RecoveryConfig::default().heartbeat())
+        .subscriber_detection()
+        .query_timeout(MAP_HISTORY_TIMEOUT)
         .await
         .map_err(zerr("declare /map subscriber"))?;
     {
@@ -635,14 +647,14 @@ async fn cancel_goal(shared: &Arc<Shared>, query: Query, att: Attachment, req: c
 async fn publish_status(shared: &Shared) {
     let array = lock(&shared.goals).status_array();
     let Ok(bytes) = cdr::encode(&array) else { return };
-    let att = Attachment { sequence_number: next_seq(shared), source_timestamp_ns: naming::now_ns(), source_gid: shared.status_gid };
+    let att = Attachment { sequence_number: next_seq(&shared.status_seq), source_timestamp_ns: naming::now_ns(), source_gid: shared.status_gid };
     if let Err(e) = shared.status_pub.put(bytes).attachment(att.to_zbytes()).await {
         tracing::warn!(error = %e, "publishing the action status failed");
     }
 }
 
-fn next_seq(shared: &Shared) -> i64 {
-    i64::try_from(shared.seq.fetch_add(1, Ordering::Relaxed)).unwrap_or(i64::MAX)
+fn next_seq(counter: &AtomicU64) -> i64 {
+    i64::try_from(counter.fetch_add(1, Ordering::Relaxed)).unwrap_or(i64::MAX)
 }
 
 fn aborted(code: u16, msg: impl Into<String>) -> (i8, cdr::ComputePathToPoseResult) {
@@ -736,7 +748,7 @@ async fn plan_goal(shared: &Shared, goal: &cdr::ComputePathToPoseGoal) -> (i8, c
 
 async fn publish_plan(shared: &Shared, path: &cdr::Path) {
     let Ok(bytes) = cdr::encode(path) else { return };
-    let att = Attachment { sequence_number: next_seq(shared), source_timestamp_ns: naming::now_ns(), source_gid: shared.plan_gid };
+    let att = Attachment { sequence_number: next_seq(&shared.plan_seq), source_timestamp_ns: naming::now_ns(), source_gid: shared.plan_gid };
     if let Err(e) = shared.plan_pub.put(bytes).encoding(Encoding::ZENOH_BYTES).attachment(att.to_zbytes()).await {
         tracing::warn!(error = %e, "publishing /plan failed");
     }
