@@ -218,8 +218,8 @@ impl ServeArgs {
     pub fn ros2_front(&self, settings: &Settings) -> Result<Option<nomopp_ros2::FrontSettings>, String> {
         match self.ros2 {
             None => Ok(None),
-            Some(Ros2Mode::Bridge) => Err("--ros2 bridge is not available in this build: only --ros2 rmw-zenoh is; \
-                 a DDS ROS 2 graph can reach it through zenoh-bridge-ros2dds run on its own (docs/ros2.md)"
+            Some(Ros2Mode::Bridge) => Err("--ros2 bridge (a DDS ROS 2 graph through zenoh-bridge-ros2dds) is not built; \
+                 only --ros2 rmw-zenoh is (docs/ros2.md)"
                 .to_string()),
             Some(Ros2Mode::RmwZenoh) => {
                 let front = nomopp_ros2::FrontSettings {
@@ -365,7 +365,7 @@ mod tests {
         let cli = Cli::try_parse_from(["x", "--instance", "i"]).unwrap();
         assert_eq!(cli.serve.ros2_front(&cli.serve.settings().unwrap()).unwrap(), None);
         let cli = Cli::try_parse_from(["x", "--instance", "i", "--ros2", "bridge"]).unwrap();
-        assert!(cli.serve.ros2_front(&cli.serve.settings().unwrap()).unwrap_err().contains("not available"));
+        assert!(cli.serve.ros2_front(&cli.serve.settings().unwrap()).unwrap_err().contains("not built"));
         let cli = Cli::try_parse_from(["x", "--instance", "i", "--ros2", "rmw-zenoh", "--ros-domain-id", "7", "--ros-namespace", "r1",
             "--ros-map-id", "floor2", "-l", "tcp/0.0.0.0:7447", "--no-multicast-scouting"]).unwrap();
         let front = cli.serve.ros2_front(&cli.serve.settings().unwrap()).unwrap().unwrap();
