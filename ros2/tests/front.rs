@@ -183,6 +183,7 @@ async fn ros_node_plans_through_the_front() {
         seen_send_goal |= k.contains("/SS/%/%/nomopp_planner/%compute_path_to_pose%_action%send_goal/");
     }
 
+    let statuses = within("status sub", node.declare_subscriber(keys.status.clone())).await.expect("status sub");
     let mut client = Client { session: node.clone(), gid: naming::gid("test-node-action-client"), seq: 0 };
     // 4. A goal through the action: a Path in free space from start to goal, in "map".
     let (start, goal) = (pose(-1.0, 0.0, 0.0), pose(6.0, 0.0, 0.0));
@@ -201,6 +202,14 @@ async fn ros_node_plans_through_the_front() {
     assert!((last.x - 6.0).abs() <= 0.5 && last.y.abs() <= 0.5, "path ends at the goal (within a cell): {last:?}");
     // It passes the gap above the wall.
     assert!(path.poses.iter().any(|p| p.pose.position.y >= 2.5));
+    // The action's status topic reports the goal SUCCEEDED.
+    loop {
+        let sample = within("goal status", statuses.recv_async()).await.expect("status sample");
+        let array: cdr::GoalStatusArray = cdr::decode(&sample.payload().to_bytes(), 1 << 20).expect("a GoalStatusArray");
+        if array.status_list.iter().any(|s| s.goal_info.goal_id.uuid == [1; 16] && s.status == GoalStatus::STATUS_SUCCEEDED) {
+            break;
+        }
+    }
     // The same path is published on /plan.
     let published = within("/plan", plans.recv_async()).await.expect("plan sample");
     let published: cdr::Path = cdr::decode(&published.payload().to_bytes(), 1 << 24).expect("a Path");
