@@ -350,26 +350,30 @@ impl Sim {
         Ok(())
     }
 
-    fn spawn_request(&self, i: usize, r: &mut SimRobot, tx: &mpsc::UnboundedSender<PlanReply>) {
+    /// Asks for a new plan for robot `i` from where it is; `around`: go around what stands
+    /// (the robot was stopped for too long, or refused a Replan it could not join).
+    fn spawn_request(&self, i: usize, r: &mut SimRobot, around: bool, tx: &mpsc::UnboundedSender<PlanReply>) {
         r.generation += 1;
         r.phase = Phase::Requesting;
         let (session, prefix, id) = (self.session.clone(), self.opts.prefix.clone(), r.spec.id.clone());
         let req = r.request(&self.scenario.map_id, &self.opts);
         let (gen, tx, patience) = (r.generation, tx.clone(), self.opts.planner_patience);
         tokio::spawn(async move {
-            // A re-plan goes around the robots and obstacles that stand now (a robot stopped
-            // head-on by another in a one-lane aisle is sent another way, not back into it).
-            // Forward first: backing up is slower and a car tracks a path less closely
-            // backward; the reverse extension is the way out when forward finds none. When
-            // neither finds a way around, the plan on the map alone (the tracker then holds
-            // the robot until the way is clear).
-            let around = PlanRequestExt { avoid_standing: true, ..req.clone() };
+            // A robot held too long goes around the robots and obstacles that stand now (one
+            // stopped head-on by another in a one-lane aisle is sent another way, not back
+            // into it). Forward first: backing up is slower and a car tracks a path less
+            // closely backward; the reverse extension is the way out when forward finds
+            // none. When neither finds a way around, the plan on the map alone (the tracker
+            // then holds the robot until the way is clear).
+            let asked = PlanRequestExt { avoid_standing: around, ..req.clone() };
             let mut later = Vec::new();
             if req.reverse.is_some() {
-                later.push(around.clone());
+                later.push(asked.clone());
             }
-            later.push(PlanRequestExt { reverse: None, ..req });
-            let first = PlanRequestExt { reverse: None, ..around };
+            if around {
+                later.push(PlanRequestExt { reverse: None, ..req });
+            }
+            let first = PlanRequestExt { reverse: None, ..asked };
             let mut res = net::request_plan(&session, &prefix, &id, &first, patience).await;
             for next in &later {
                 if !matches!(&res, Err(f) if f.code == "no_path" || f.code == "timeout") {
@@ -437,7 +441,7 @@ impl Sim {
 
         // 1. First plans; the clock starts when all are answered.
         for (i, r) in robots.iter_mut().enumerate() {
-            self.spawn_request(i, r, &tx);
+            self.spawn_request(i, r, false, &tx);
         }
         let mut pending = robots.len();
         let mut interrupted = false;
@@ -554,7 +558,7 @@ impl Sim {
                     r.outcome.replans += 1;
                     f.hold(t);
                     r.event(t, "refused");
-                    self.spawn_request(i, r, &tx);
+                    self.spawn_request(i, r, true, &tx);
                     continue;
                 }
                 *f = trial;
@@ -602,7 +606,7 @@ impl Sim {
                     if let Some(f) = r.follower.as_mut() {
                         f.hold(t);
                     }
-                    self.spawn_request(i, r, &tx);
+                    self.spawn_request(i, r, long_stop, &tx);
                 }
             }
 
