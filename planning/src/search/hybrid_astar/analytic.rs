@@ -4,6 +4,7 @@
 //! only if every piece passes [`Env::segment_free`]. On success the search ends with this
 //! curve as the path's tail, which ends exactly at the goal pose.
 use super::motion::pieces_for;
+use crate::search::GoalHeading;
 use crate::collision::Env;
 use crate::geom::{distance, drive_arc, Pose};
 use super::heuristic::dubins_path;
@@ -148,6 +149,24 @@ pub fn reeds_shepp_shot(env: &Env, from: &Pose, goal: &Pose, spec: &ShotSpec, we
         return None;
     }
     Some(out)
+}
+
+/// The goal poses an analytic shot from `from` aims at, nearest (by `curve`) first.
+pub(crate) fn goal_targets(from: &Pose, goal: &Pose, mode: GoalHeading, curve: &dyn Fn(&Pose, &Pose) -> f64) -> Vec<Pose> {
+    let at = |theta: f64| Pose::new(goal.x, goal.y, crate::geom::wrap_angle(theta));
+    let mut targets = match mode {
+        GoalHeading::Exact => return vec![*goal],
+        GoalHeading::Either => vec![*goal, at(goal.theta + std::f64::consts::PI)],
+        GoalHeading::Any => {
+            let bearing = (goal.y - from.y).atan2(goal.x - from.x);
+            let mut v: Vec<Pose> = (0..8).map(|k| at(bearing + k as f64 * std::f64::consts::FRAC_PI_4)).collect();
+            v.push(*goal);
+            v
+        }
+    };
+    let mut keyed: Vec<(f64, Pose)> = targets.drain(..).map(|t| (curve(from, &t), t)).collect();
+    keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
+    keyed.into_iter().take(3).map(|k| k.1).collect()
 }
 
 #[cfg(test)]
