@@ -5,6 +5,7 @@
 //! cases go through real files and `load_map`.
 use nomopp_planning::grid::load::{json::parse_json_map, load_map, movingai::parse_movingai, ros_map, scen::parse_scen};
 use nomopp_planning::grid::GridError;
+use nomopp_proto::testkit::{self, Mutation, Numbers};
 use proptest::prelude::*;
 use std::path::Path;
 
@@ -41,16 +42,7 @@ fn parse_all(bytes: &[u8]) {
     }
 }
 
-#[derive(Debug, Clone)]
-enum Mutation {
-    Flip(usize, u8),
-    Cut(usize),
-    Insert(usize, Vec<u8>),
-    Remove(usize, usize),
-    /// Replace the n-th run of digits with this text.
-    Number(usize, String),
-}
-
+/// A mutation of a valid file, header numbers replaced by extreme ones.
 fn mutation() -> impl Strategy<Value = Mutation> {
     let extreme = prop_oneof![
         Just("0".to_string()),
@@ -66,49 +58,11 @@ fn mutation() -> impl Strategy<Value = Mutation> {
         any::<u64>().prop_map(|v| v.to_string()),
         any::<f64>().prop_map(|v| format!("{v:e}")),
     ];
-    prop_oneof![
-        (any::<usize>(), any::<u8>()).prop_map(|(i, b)| Mutation::Flip(i, b)),
-        any::<usize>().prop_map(Mutation::Cut),
-        (any::<usize>(), prop::collection::vec(any::<u8>(), 1..8)).prop_map(|(i, v)| Mutation::Insert(i, v)),
-        (any::<usize>(), 1usize..6).prop_map(|(i, n)| Mutation::Remove(i, n)),
-        (any::<usize>(), extreme).prop_map(|(i, s)| Mutation::Number(i, s)),
-    ]
+    testkit::mutation(extreme)
 }
 
-fn apply(mut b: Vec<u8>, m: &Mutation) -> Vec<u8> {
-    let n = b.len();
-    match m {
-        Mutation::Flip(i, x) => b[i % n] ^= x | 1,
-        Mutation::Cut(i) => b.truncate(i % n),
-        Mutation::Insert(i, v) => {
-            let at = i % (n + 1);
-            b.splice(at..at, v.iter().copied());
-        }
-        Mutation::Remove(i, k) => {
-            let at = i % n;
-            b.drain(at..(at + k).min(n));
-        }
-        Mutation::Number(i, s) => {
-            let mut spans = Vec::new();
-            let mut j = 0;
-            while j < n {
-                if b[j].is_ascii_digit() {
-                    let st = j;
-                    while j < n && (b[j].is_ascii_digit() || b[j] == b'.') {
-                        j += 1;
-                    }
-                    spans.push((st, j));
-                } else {
-                    j += 1;
-                }
-            }
-            if !spans.is_empty() {
-                let (st, en) = spans[i % spans.len()];
-                b.splice(st..en, s.bytes());
-            }
-        }
-    }
-    b
+fn apply(b: Vec<u8>, m: &Mutation) -> Vec<u8> {
+    testkit::apply(b, m, Numbers::Digits)
 }
 
 fn bases() -> Vec<Vec<u8>> {

@@ -18,6 +18,9 @@ pub mod keys;
 pub mod msg;
 pub mod schedule;
 pub mod status;
+#[cfg(feature = "testkit")]
+#[doc(hidden)]
+pub mod testkit;
 pub mod validate;
 
 pub use error::{Error, ErrorCode};

@@ -4,6 +4,7 @@
 use nomopp_proto::validate::{
     decode_map, decode_obstacle, decode_plan_request, decode_plan_request_ext, decode_robot_state, Limits, MAX_COORD_M,
 };
+use nomopp_proto::testkit::{self, apply, Mutation, Numbers};
 use nomopp_proto::ErrorCode;
 use proptest::prelude::*;
 
@@ -41,17 +42,7 @@ fn decode_all(bytes: &[u8]) {
     }
 }
 
-/// A mutation of a valid message.
-#[derive(Debug, Clone)]
-enum Mutation {
-    Flip(usize, u8),
-    Cut(usize),
-    Insert(usize, Vec<u8>),
-    Remove(usize, usize),
-    /// Replace the n-th number with this text.
-    Number(usize, String),
-}
-
+/// A mutation of a valid message, numbers replaced by extreme ones.
 fn mutation() -> impl Strategy<Value = Mutation> {
     let extreme = prop_oneof![
         Just("1e300".to_string()),
@@ -72,59 +63,7 @@ fn mutation() -> impl Strategy<Value = Mutation> {
         any::<f64>().prop_map(|v| format!("{v:e}")),
         any::<i64>().prop_map(|v| v.to_string()),
     ];
-    prop_oneof![
-        (any::<usize>(), any::<u8>()).prop_map(|(i, b)| Mutation::Flip(i, b)),
-        any::<usize>().prop_map(Mutation::Cut),
-        (any::<usize>(), prop::collection::vec(any::<u8>(), 1..8)).prop_map(|(i, v)| Mutation::Insert(i, v)),
-        (any::<usize>(), 1usize..6).prop_map(|(i, n)| Mutation::Remove(i, n)),
-        (any::<usize>(), extreme).prop_map(|(i, s)| Mutation::Number(i, s)),
-    ]
-}
-
-fn apply(base: &str, m: &Mutation) -> Vec<u8> {
-    let mut b = base.as_bytes().to_vec();
-    let n = b.len();
-    if n == 0 {
-        // Mutations compose: an earlier cut may have left nothing to index into.
-        return match m {
-            Mutation::Insert(_, v) => v.clone(),
-            _ => b,
-        };
-    }
-    match m {
-        Mutation::Flip(i, x) => b[i % n] ^= x | 1,
-        Mutation::Cut(i) => b.truncate(i % n),
-        Mutation::Insert(i, v) => {
-            let at = i % (n + 1);
-            b.splice(at..at, v.iter().copied());
-        }
-        Mutation::Remove(i, k) => {
-            let at = i % n;
-            b.drain(at..(at + k).min(n));
-        }
-        Mutation::Number(i, s) => {
-            // The byte ranges of the numbers in the text.
-            let mut spans = Vec::new();
-            let mut j = 0;
-            while j < n {
-                if b[j] == b'-' || b[j].is_ascii_digit() {
-                    let st = j;
-                    j += 1;
-                    while j < n && (b[j].is_ascii_digit() || b".eE+-".contains(&b[j])) {
-                        j += 1;
-                    }
-                    spans.push((st, j));
-                } else {
-                    j += 1;
-                }
-            }
-            if !spans.is_empty() {
-                let (st, en) = spans[i % spans.len()];
-                b.splice(st..en, s.bytes());
-            }
-        }
-    }
-    b
+    testkit::mutation(extreme)
 }
 
 proptest! {
@@ -140,7 +79,7 @@ proptest! {
         let base = [MAP, OBSTACLE, ROBOT, PLAN][which];
         let mut text = base.to_string();
         for m in &ms {
-            text = String::from_utf8_lossy(&apply(&text, m)).into_owned();
+            text = String::from_utf8_lossy(&apply(text.into_bytes(), m, Numbers::Json)).into_owned();
         }
         decode_all(text.as_bytes());
     }
