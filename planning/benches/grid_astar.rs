@@ -41,13 +41,13 @@ use nomopp_planning::grid::load::{movingai::load_movingai, scen::load_scen, scen
 use nomopp_planning::search::astar::{GridAstar, GridSearch};
 use nomopp_planning::search::{Budget, Planner, Problem, RobotModel};
 use std::hint::black_box;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 #[path = "../tests/common/mod.rs"]
 mod common;
-use common::benchmark_dir;
+use common::{benchmark_dir, scenario_files};
 
 const ONE: u64 = 1 << 20;
 
@@ -93,12 +93,7 @@ fn move_table(w: usize, h: usize, pass: &[bool]) -> Vec<u8> {
 
 fn load_cases() -> Vec<Case> {
     let dir = benchmark_dir();
-    let mut scens: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .unwrap_or_else(|e| panic!("benchmark folder {}: {e}", dir.display()))
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "scen"))
-        .collect();
-    scens.sort();
+    let scens = scenario_files();
     let mut cases: Vec<Case> = Vec::new();
     for s in scens {
         let rows = load_scen(&s).unwrap();

@@ -11,7 +11,7 @@ use nomopp_planning::grid::{GridError, OccupancyGrid};
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::{benchmark_dir, repo};
+use common::{benchmark_dir, repo, scenario_files};
 
 /// A fresh scratch folder for one test.
 fn scratch(name: &str) -> PathBuf {
@@ -236,12 +236,7 @@ fn scenario_files_load_with_their_quirks() {
     assert_eq!(den.len(), 320);
     assert_eq!(den[0].map, "maps/dao/den312d.map");
     assert_eq!((den[0].start, den[0].goal), ((10, 11), (13, 12)));
-    let total: usize = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "scen"))
-        .map(|p| load_scen(&p).unwrap().len())
-        .sum();
+    let total: usize = scenario_files().iter().map(|p| load_scen(p).unwrap().len()).sum();
     assert_eq!(total, 4560);
     let tmp = scratch("scen");
     let p = write(&tmp, "bad.scen", b"version 1\n0\tm.map\t1\t1\t0\t0\t0\n");

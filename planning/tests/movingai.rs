@@ -17,11 +17,11 @@ use nomopp_planning::grid::load::{movingai::load_movingai, scen::load_scen};
 use nomopp_planning::path_check::{check_path, PathContract};
 use nomopp_planning::search::astar::{GridAstar, GridSearch};
 use nomopp_planning::search::{Budget, Planner, Problem, RobotModel};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 
 mod common;
-use common::benchmark_dir;
+use common::{benchmark_dir, scenario_files};
 
 /// Half a unit of the last printed digit of `text` (a decimal number).
 fn print_precision(text: &str) -> f64 {
@@ -34,12 +34,7 @@ fn print_precision(text: &str) -> f64 {
 #[test]
 fn every_scenario_row_has_the_optimal_length_and_a_valid_path() {
     let dir = benchmark_dir();
-    let mut scens: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .unwrap_or_else(|e| panic!("benchmark folder {}: {e}", dir.display()))
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "scen"))
-        .collect();
-    scens.sort();
+    let scens = scenario_files();
     assert_eq!(scens.len(), 9, "expected the 9 scenario files in {}", dir.display());
     let planners = [GridAstar { search: GridSearch::Plain }, GridAstar { search: GridSearch::JumpPoint }];
     let mut rows = 0usize;

@@ -15,3 +15,18 @@ pub fn benchmark_dir() -> PathBuf {
         None => repo().join("bench/movingai"),
     }
 }
+
+/// The `.scen` files of the benchmark folder ([`benchmark_dir`]), sorted by name.
+///
+/// # Panics
+/// When the folder cannot be read.
+pub fn scenario_files() -> Vec<PathBuf> {
+    let dir = benchmark_dir();
+    let mut scens: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("benchmark folder {}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "scen"))
+        .collect();
+    scens.sort();
+    scens
+}
