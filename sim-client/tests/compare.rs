@@ -3,7 +3,6 @@
 //! baselines; checks that the files have the right rows and that every summary figure is
 //! the one its iterations give.
 use nomopp_proto::msg::Point;
-use nomopp_planning::grid::OccupancyGrid;
 use sim_client::compare::output::{self, ITERATION_COLUMNS, SUMMARY_COLUMNS};
 use sim_client::compare::summary::{mean, percentile, std_dev};
 use sim_client::compare::{self, BaselineProtocol, CompareConfig, Method};
@@ -12,21 +11,12 @@ use sim_client::{Scenario, SimOptions};
 use std::sync::Arc;
 use std::time::Duration;
 
+mod common;
+
 /// A 14 x 6 m room (0.1 m cells) with a wall round it, a wall across the lower 3.4 m of its
 /// middle (so that no straight shot reaches the goal) and a box off the robot's way.
 fn room_scenario() -> Scenario {
-    let (w, h) = (140, 60);
-    let mut g = OccupancyGrid::free(w, h, 0.1, (0.0, 0.0)).unwrap();
-    for cx in 0..w {
-        for cy in [0, 1, h - 2, h - 1] {
-            g.set(cx, cy, 100);
-        }
-    }
-    for cy in 0..h {
-        for cx in [0, 1, w - 2, w - 1] {
-            g.set(cx, cy, 100);
-        }
-    }
+    let mut g = common::walled_room();
     for cy in 0..34 {
         for cx in 68..72 {
             g.set(cx, cy, 100);

@@ -1,7 +1,6 @@
 //! End to end: a real planner service in-process on loopback (multicast scouting off, free
 //! ports, a timeout on every await) and the simulator's library API against it.
 use nomopp_proto::msg::Point;
-use nomopp_planning::grid::OccupancyGrid;
 use nomopp_service::Settings;
 use sim_client::scenario::{Jitter, MapSpec, Motion, ObstacleSpec, PoseSpec, RobotSpec, ScenarioFile};
 use sim_client::{run_scenario, RunConfig, Scenario, SimOptions};
@@ -10,6 +9,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::oneshot;
+
+mod common;
+use common::walled_room;
 
 const STEP: Duration = Duration::from_secs(120);
 
@@ -67,23 +69,6 @@ impl Planner {
     }
 }
 
-/// A 14 x 6 m room (0.1 m cells) with a wall round it.
-fn room() -> OccupancyGrid {
-    let (w, h) = (140, 60);
-    let mut g = OccupancyGrid::free(w, h, 0.1, (0.0, 0.0)).unwrap();
-    for cx in 0..w {
-        for cy in [0, 1, h - 2, h - 1] {
-            g.set(cx, cy, 100);
-        }
-    }
-    for cy in 0..h {
-        for cx in [0, 1, w - 2, w - 1] {
-            g.set(cx, cy, 100);
-        }
-    }
-    g
-}
-
 fn corridor_scenario(name: &str, goal: PoseSpec, obstacles: Vec<ObstacleSpec>) -> Scenario {
     let file = ScenarioFile {
         name: Some(name.into()),
@@ -101,7 +86,7 @@ fn corridor_scenario(name: &str, goal: PoseSpec, obstacles: Vec<ObstacleSpec>) -
         time_limit_s: 60.0,
         jitter: Jitter { start_m: 0.05, start_rad: 0.02, obstacle_time_s: 0.5 },
     };
-    Scenario::with_grid(file, name.into(), room()).unwrap()
+    Scenario::with_grid(file, name.into(), walled_room()).unwrap()
 }
 
 fn off_path_box() -> ObstacleSpec {
