@@ -2,6 +2,7 @@
 //! paper's comparison with RRT and RRT\*, see [`crate::compare`]) and `show` (print a
 //! built-in scenario in the file format, to start a scenario file from).
 use crate::compare::{BaselineProtocol, CompareConfig};
+#[cfg(feature = "embedded")]
 use crate::embedded::EmbeddedPlanner;
 use crate::{render, run_scenario, RunConfig, Scenario, SimOptions};
 use clap::{Args, Parser, Subcommand};
@@ -243,6 +244,50 @@ fn interrupt_on_ctrl_c(interrupt: crate::interrupt::Interrupt) {
     });
 }
 
+/// `--embedded-planner`: starts the planner service in this process and points the
+/// simulator's zenoh flags at it (peer mode, multicast scouting off).
+#[cfg(feature = "embedded")]
+async fn start_embedded(args: &RunArgs, zargs: &mut CommonArgs) -> anyhow::Result<EmbeddedPlanner> {
+    let settings = nomopp_service::Settings {
+        prefix: args.prefix.clone(),
+        instance: format!("embedded-{}", std::process::id()),
+        replan: nomopp_planning::replan::ReplanParams {
+            predict_patrols: !args.linear_prediction,
+            coordination: args.coordination,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let p = EmbeddedPlanner::start(settings).await.map_err(anyhow::Error::msg)?;
+    zargs.connect.push(p.endpoint.clone());
+    zargs.no_multicast_scouting = true;
+    if zargs.mode.is_none() {
+        zargs.mode = Some("peer".into());
+    }
+    Ok(p)
+}
+
+/// The in-process planner service of `--embedded-planner`, which a build without the
+/// `embedded` feature does not have: no value of this type exists.
+#[cfg(not(feature = "embedded"))]
+enum EmbeddedPlanner {}
+
+#[cfg(not(feature = "embedded"))]
+impl EmbeddedPlanner {
+    async fn stop(self) {
+        match self {}
+    }
+}
+
+/// `--embedded-planner` in a build without the `embedded` feature: a clear error.
+#[cfg(not(feature = "embedded"))]
+async fn start_embedded(_args: &RunArgs, _zargs: &mut CommonArgs) -> anyhow::Result<EmbeddedPlanner> {
+    anyhow::bail!(
+        "--embedded-planner needs the planner service built in, and this sim-client was built without the `embedded` feature: \
+         rebuild with default features, or start `planner-service serve` and connect to it with -e"
+    )
+}
+
 /// Runs `sim-client run`: whether every run succeeded, or Ctrl-C cut them short (the
 /// report and the picture are written for what ran, the report marked `interrupted`).
 ///
@@ -256,27 +301,7 @@ pub async fn run(args: RunArgs) -> anyhow::Result<RunOutcome> {
     let interrupt = crate::interrupt::Interrupt::default();
     interrupt_on_ctrl_c(interrupt.clone());
     let mut zargs = args.zenoh.clone();
-    let embedded = if args.embedded_planner {
-        let settings = nomopp_service::Settings {
-            prefix: args.prefix.clone(),
-            instance: format!("embedded-{}", std::process::id()),
-            replan: nomopp_planning::replan::ReplanParams {
-                predict_patrols: !args.linear_prediction,
-                coordination: args.coordination,
-                ..Default::default()
-            },
-            ..Default::default()
-        };
-        let p = EmbeddedPlanner::start(settings).await.map_err(anyhow::Error::msg)?;
-        zargs.connect.push(p.endpoint.clone());
-        zargs.no_multicast_scouting = true;
-        if zargs.mode.is_none() {
-            zargs.mode = Some("peer".into());
-        }
-        Some(p)
-    } else {
-        None
-    };
+    let embedded = if args.embedded_planner { Some(start_embedded(&args, &mut zargs).await?) } else { None };
     let config = zargs.to_config()?;
     let session = zenoh::open(config).await.map_err(|e| anyhow::anyhow!("zenoh open: {e}"))?;
     let view = match args.view {

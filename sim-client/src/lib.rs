@@ -17,7 +17,8 @@
 //! - [`report`]: the contract's Simulator report and the printed table.
 //! - [`render`]: SVG / PNG pictures of a run.
 //! - [`compare`]: the paper's comparison with RRT and RRT\* (Tables III-IV, Figs. 7-10).
-//! - [`embedded`]: the planner service in the same process (`--embedded-planner`).
+//! - [`embedded`]: the planner service in the same process (`--embedded-planner`; only with
+//!   the `embedded` feature, on by default).
 //! - [`interrupt`]: the flag that cuts a simulation short (Ctrl-C).
 //! - [`stdout`]: printing that survives a closed pipe.
 //! - [`cli`]: the `sim-client` command line.
@@ -26,6 +27,7 @@
 pub mod builtin;
 pub mod cli;
 pub mod compare;
+#[cfg(feature = "embedded")]
 pub mod embedded;
 pub mod guard;
 pub mod interrupt;

@@ -30,6 +30,7 @@ pub mod output;
 pub mod plot;
 pub mod summary;
 
+#[cfg(feature = "embedded")]
 use crate::embedded::EmbeddedPlanner;
 use crate::report::RunReport;
 use crate::{Scenario, Sim, SimError, SimOptions};
@@ -236,6 +237,7 @@ fn progress_bar(total: u64, show: bool) -> indicatif::ProgressBar {
 }
 
 /// `scenario` with every robot's planner set to `method`'s.
+#[cfg_attr(not(feature = "embedded"), allow(dead_code))]
 fn with_planner(scenario: &Scenario, method: Method) -> Scenario {
     let mut s = scenario.clone();
     for r in &mut s.spec.robots {
@@ -246,6 +248,7 @@ fn with_planner(scenario: &Scenario, method: Method) -> Scenario {
 
 /// Plays `cfg.iterations` simulator runs of `scenario` under `method`, against a fresh
 /// embedded planner service; returns each run with its start pose.
+#[cfg(feature = "embedded")]
 async fn simulate(
     scenario: &Scenario,
     method: Method,
@@ -264,6 +267,19 @@ async fn simulate(
     result
 }
 
+/// Simulator runs need the planner service in this process, which a build without the
+/// `embedded` feature does not have: a clear error.
+#[cfg(not(feature = "embedded"))]
+async fn simulate(
+    _scenario: &Scenario,
+    _method: Method,
+    _cfg: &CompareConfig,
+    _bar: &indicatif::ProgressBar,
+) -> Result<Vec<Iteration>, CompareError> {
+    Err(CompareError::Planner("simulator runs need the planner service built in, and this sim-client was built without the `embedded` feature".into()))
+}
+
+#[cfg_attr(not(feature = "embedded"), allow(dead_code))]
 async fn simulate_on(
     endpoint: &str,
     scenario: Arc<Scenario>,
