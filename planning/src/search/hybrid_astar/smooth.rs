@@ -185,10 +185,30 @@ fn shortcut_pass(q: &[Pose], spec: &SmoothSpec<'_>, params: &SmoothParams, budge
         refine(q[0], &mut pieces, spec, budget);
     }
     let mut out = vec![q[0]];
-    for p in pieces {
-        out.extend(p.poses);
+    for pose in pieces.into_iter().flat_map(|p| p.poses) {
+        push_distinct(&mut out, pose);
     }
     out
+}
+
+/// Segments shorter than this (m) are not kept: a Dubins shot sampled up to its end can
+/// leave its last sample a micrometre from the end anchor, on either side, and a step
+/// backward of a micrometre is a path driven the wrong way.
+const MIN_STEP_M: f64 = 1e-4;
+
+/// Appends `pose` unless it is within [`MIN_STEP_M`] of the last pose. A repeated place
+/// takes the later pose, so a stretch still ends on its end anchor; the first pose (the
+/// stretch's start) is never replaced.
+fn push_distinct(out: &mut Vec<Pose>, pose: Pose) {
+    let n = out.len();
+    match out.last_mut() {
+        Some(last) if (last.x - pose.x).hypot(last.y - pose.y) < MIN_STEP_M => {
+            if n > 1 {
+                *last = pose;
+            }
+        }
+        _ => out.push(pose),
+    }
 }
 
 /// Moves each anchor that joins a shortcut to its neighbours (sideways, along, turned) while
@@ -437,6 +457,25 @@ mod tests {
         let cusps = |p: &[Pose], d: &[Direction]| -> Vec<Pose> { (1..d.len()).filter(|&i| d[i] != d[i - 1]).map(|i| p[i]).collect() };
         assert_eq!(cusps(&raw.path, &dirs), cusps(&out.path, &od));
         assert!(path_length(&out.path) <= path_length(&raw.path) + 1e-9);
+    }
+
+    /// A world the random test below found: two shots met within a micrometre of their
+    /// shared anchor, one sample a micrometre behind the other (a path driven backward for
+    /// a micrometre, which the checker refuses).
+    #[test]
+    fn no_step_backward_where_shots_meet() {
+        let (g, s, t) = cluttered(7801, 25);
+        let env = Env::new(Arc::new(g.clone()), false);
+        let pb = Problem { start: s, goal: t, robot: ROBOT };
+        let clearance = Some(ClearanceCost { weight: 2.0, band_m: 0.6 });
+        let raw = HybridAstar::new(HybridAstarParams { clearance, smooth: None, max_expansions: 50_000, ..Default::default() })
+            .plan(&pb, &env, &Budget::unlimited())
+            .unwrap();
+        let mut sp = spec(&env);
+        sp.clearance = clearance;
+        let out = smooth_path(&raw.path, None, &sp, &SmoothParams::default(), &Budget::unlimited());
+        check_path_with_directions(&g, &out.path, None, &contract(&pb, 0.1)).unwrap();
+        assert!(out.path.windows(2).all(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y) >= MIN_STEP_M));
     }
 
     proptest! {
