@@ -27,7 +27,9 @@
 //!   plans on `--map`, and the response names the map by the file's stem. Flags given on the
 //!   command line override the request's own `planner`, `robot.radius`,
 //!   `robot.min_turning_radius` and `time_limit_s`; `--allow-unknown` is or-ed with the
-//!   request's `allow_unknown`. A malformed line prints an `invalid_request` Error.
+//!   request's `allow_unknown`. The line's path quality, goal and time options (`smooth`,
+//!   `clearance`, `goal_tolerance`, `goal_heading`, `best_effort`) are planned as the
+//!   service plans them. A malformed line prints an `invalid_request` Error.
 //! - `--scen FILE.scen`: one query per Moving AI scenario row, in the file's order, from the
 //!   centre of the start cell to the centre of the goal cell (column x, row y, read as
 //!   `(cx, cy)` exactly as the `.map` reader reads the map). `length` is in cells (metres
@@ -48,9 +50,9 @@ use nomopp_planning::error::PlanError;
 use nomopp_planning::geom::Pose;
 use nomopp_planning::grid::load::{load_map, map_id_for, scen::load_scen};
 use nomopp_planning::grid::OccupancyGrid;
-use nomopp_planning::search::{planner_with, Budget, Problem, RobotModel};
+use nomopp_planning::search::{planner_for_parts, Budget, PlanOptions, Problem, RobotModel};
 use clap::{ArgGroup, Args};
-use nomopp_proto::msg::{PlanResponse, PlanResponseExt, PlannerKind, ReverseMotion, RobotParams};
+use nomopp_proto::msg::{ClearancePreference, PlanResponse, PlanResponseExt, PlannerKind, ReverseMotion, RobotParams};
 use nomopp_proto::validate::{check_plan_request_ext, check_pose, decode_plan_request_ext, Limits};
 use std::io::{BufRead, Read, Write};
 use std::sync::Arc;
@@ -167,6 +169,12 @@ struct Query {
     allow_unknown: bool,
     /// Reverse driving (hybrid_astar only); `None`: forward only.
     reverse: Option<ReverseMotion>,
+    /// Smooth the hybrid_astar path (the request's `smooth`, default true).
+    smooth: bool,
+    /// The request's clearance preference (hybrid_astar only).
+    clearance: Option<ClearancePreference>,
+    /// The request's goal tolerance, goal heading and `best_effort`.
+    options: PlanOptions,
     /// Multiplies metres into the reported `length` (1, or 1/resolution with --scen).
     length_scale: f64,
 }
@@ -185,12 +193,12 @@ impl World {
 }
 
 fn plan_one(world: &mut World, q: &Query, n: usize, map_id: &str) -> Result<PlanResponseExt, nomopp_proto::Error> {
-    let planner = planner_with(q.planner, q.reverse.as_ref()).map_err(|e| e.to_wire())?;
+    let planner = planner_for_parts(q.planner, q.reverse.as_ref(), q.smooth, q.clearance.as_ref()).map_err(|e| e.to_wire())?;
     let env = world.env(q.allow_unknown);
     let problem = Problem { start: q.start, goal: q.goal, robot: q.robot };
     let budget = q.time_limit_s.map_or_else(Budget::unlimited, Budget::with_time_limit);
     let t0 = Instant::now();
-    let sol = planner.plan(&problem, env, &budget).map_err(|e| e.to_wire())?;
+    let sol = planner.plan_with(&problem, env, &budget, &q.options).map_err(|e| e.to_wire())?;
     let planning_time_s = t0.elapsed().as_secs_f64();
     Ok(PlanResponseExt {
         base: PlanResponse {
@@ -309,6 +317,9 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<Summary, String> {
             time_limit_s: args.time_limit,
             allow_unknown: args.allow_unknown,
             reverse: args.reverse_motion(),
+            smooth: true,
+            clearance: None,
+            options: PlanOptions::default(),
             length_scale: 1.0,
         };
         summary.emit(out, plan_one(&mut world, &q, 1, &map_id))?;
@@ -338,6 +349,8 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<Summary, String> {
             let answer = match decoded {
                 Err(e) => Err(nomopp_proto::Error::new(e.code, format!("{path}:{}: {}", i + 1, e.message))),
                 Ok(ext) => {
+                    let options = PlanOptions::from_request(&ext);
+                    let (smooth, clearance) = (ext.smooth, ext.clearance);
                     let (req, reverse) = (ext.base, ext.reverse);
                     let q = Query {
                         start: req.start,
@@ -352,6 +365,9 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<Summary, String> {
                         time_limit_s: args.time_limit.or(req.time_limit_s),
                         allow_unknown: args.allow_unknown || req.allow_unknown,
                         reverse,
+                        smooth,
+                        clearance,
+                        options,
                         length_scale: 1.0,
                     };
                     plan_one(&mut world, &q, n, &map_id)
@@ -386,6 +402,9 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<Summary, String> {
                 time_limit_s: args.time_limit,
                 allow_unknown: args.allow_unknown,
                 reverse: args.reverse_motion(),
+                smooth: true,
+                clearance: None,
+                options: PlanOptions::default(),
                 length_scale: 1.0 / res,
             };
             summary.emit(out, plan_one(&mut world, &q, n, &map_id))?;

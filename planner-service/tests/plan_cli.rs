@@ -62,11 +62,38 @@ fn the_default_planner_is_hybrid_astar() {
     };
     let lines = run(&args);
     assert_eq!(lines.len(), 1);
-    // Until Hybrid-A* lands the line is an Error; afterwards it is a hybrid_astar plan.
-    match lines[0].get("planner") {
-        Some(p) => assert_eq!(p, "hybrid_astar"),
-        None => assert!(lines[0].get("code").is_some(), "{}", lines[0]),
-    }
+    assert_eq!(lines[0]["planner"], "hybrid_astar", "{}", lines[0]);
+}
+
+#[test]
+fn a_request_line_s_goal_and_quality_options_reach_the_planner() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan-cli-options");
+    std::fs::create_dir_all(&dir).unwrap();
+    let req = |extra: &str| {
+        format!(r#"{{"map_id":"demo","start":{{"x":-0.4,"y":0.4,"theta":0}},"goal":{{"x":3.0,"y":-0.5,"theta":1.0}},"time_limit_s":10{extra}}}"#)
+    };
+    let text = [req(""), req(r#","goal_tolerance":{"xy_m":0.5},"goal_heading":"any""#), req(r#","smooth":false"#), req(r#","planner":"astar","clearance":{}"#)].join("\n");
+    let path = dir.join("options.jsonl");
+    std::fs::write(&path, text).unwrap();
+    let lines = run(&PlanArgs { map: demo("demo.yaml"), requests: Some(path.display().to_string()), ..Default::default() });
+    let last = |l: &serde_json::Value| {
+        let p = l["path"].as_array().unwrap_or_else(|| panic!("a path in {l}"));
+        let q = p.last().unwrap();
+        (q["x"].as_f64().unwrap(), q["y"].as_f64().unwrap())
+    };
+    let gap = |l: &serde_json::Value| {
+        let (x, y) = last(l);
+        (x - 3.0).hypot(y + 0.5)
+    };
+    assert!(gap(&lines[0]) < 1e-9, "the exact goal by default: {}", lines[0]);
+    // With a tolerance the path ends on arrival, short of the exact goal.
+    let g = gap(&lines[1]);
+    assert!(g > 1e-6 && g <= 0.5 + 1e-9, "ends {g} m from the goal");
+    assert!(lines[1]["length"].as_f64().unwrap() < lines[0]["length"].as_f64().unwrap());
+    // Unsmoothed: never shorter than the smoothed default.
+    assert!(lines[2]["length"].as_f64().unwrap() >= lines[0]["length"].as_f64().unwrap() - 1e-9, "{}", lines[2]);
+    // A clearance preference with grid A* is refused as on the wire.
+    assert_eq!(lines[3]["code"], "invalid_request", "{}", lines[3]);
 }
 
 #[test]

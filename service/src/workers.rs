@@ -256,9 +256,19 @@ mod tests {
         // A blocking thread that never looks at its cancel flag: it waits for the test's
         // release at the end (the runtime's drop waits for it).
         let (release, released) = std::sync::mpsc::channel::<()>();
-        let a = tokio::spawn(async move { stuck.run(move || released.recv()).await.map(|_| ()) });
+        let (running, is_running) = tokio::sync::oneshot::channel::<()>();
+        let a = tokio::spawn(async move {
+            stuck
+                .run(move || {
+                    let _ = running.send(());
+                    released.recv()
+                })
+                .await
+                .map(|_| ())
+        });
+        // The queued job is submitted only once the stuck one holds the worker.
+        tokio::time::timeout(Duration::from_secs(5), is_running).await.expect("the stuck job starts").unwrap();
         let b = tokio::spawn(async move { queued.run(|| ()).await });
-        tokio::time::sleep(Duration::from_millis(100)).await;
         let t0 = std::time::Instant::now();
         let grace = Duration::from_millis(300);
         assert!(!pool.drain(grace).await, "the stuck job cannot finish");

@@ -231,17 +231,31 @@ pub fn planner_with(kind: PlannerKind, reverse: Option<&ReverseMotion>) -> Resul
 /// `Invalid` for reverse driving or a clearance preference with a planner other than
 /// `hybrid_astar`.
 pub fn planner_for_request(ext: &nomopp_proto::msg::PlanRequestExt) -> Result<Box<dyn Planner>, PlanError> {
-    let kind = ext.base.planner;
+    planner_for_parts(ext.base.planner, ext.reverse.as_ref(), ext.smooth, ext.clearance.as_ref())
+}
+
+/// [`planner_for_request`] from the request's parts: the planner, the reverse extension,
+/// the smoothing switch and the clearance preference.
+///
+/// # Errors
+/// `Invalid` for reverse driving or a clearance preference with a planner other than
+/// `hybrid_astar`.
+pub fn planner_for_parts(
+    kind: PlannerKind,
+    reverse: Option<&nomopp_proto::msg::ReverseMotion>,
+    smooth: bool,
+    clearance: Option<&nomopp_proto::msg::ClearancePreference>,
+) -> Result<Box<dyn Planner>, PlanError> {
     if kind != PlannerKind::HybridAstar {
-        if ext.clearance.is_some() {
+        if clearance.is_some() {
             return Err(PlanError::Invalid(format!("clearance is only planned by hybrid_astar, not {kind}")));
         }
-        return planner_with(kind, ext.reverse.as_ref());
+        return planner_with(kind, reverse);
     }
     let params = hybrid_astar::HybridAstarParams {
-        reverse: ext.reverse.filter(|r| r.enabled).map(|r| (&r).into()).unwrap_or_default(),
-        smooth: ext.smooth.then(hybrid_astar::SmoothParams::default),
-        clearance: ext.clearance.as_ref().map(Into::into),
+        reverse: reverse.filter(|r| r.enabled).map(Into::into).unwrap_or_default(),
+        smooth: smooth.then(hybrid_astar::SmoothParams::default),
+        clearance: clearance.map(Into::into),
         ..Default::default()
     };
     Ok(Box::new(hybrid_astar::HybridAstar::new(params)))
