@@ -51,13 +51,25 @@ fn start_goal_through_the_demo_door() {
     assert!(resp.path.iter().any(|p| p.x >= 2.0 && p.x < 2.25));
 }
 
+/// A 12 x 8 m room at 0.1 m with a wall in the middle, written to `dir` as a JSON Map.
+fn room_file(dir: &Path) -> String {
+    let (w, h) = (120u32, 80u32);
+    let data = (0..h).flat_map(|cy| (0..w).map(move |cx| if (58..62).contains(&cx) && cy < 50 { 100 } else { 0 })).collect();
+    let map = nomopp_proto::msg::Map { width: w, height: h, resolution: 0.1, origin: nomopp_proto::msg::Point { x: 0.0, y: 0.0 }, data };
+    let path = dir.join("room.json");
+    std::fs::write(&path, serde_json::to_vec(&map).unwrap()).unwrap();
+    path.display().to_string()
+}
+
 #[test]
 fn the_default_planner_is_hybrid_astar() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan-cli-default");
+    std::fs::create_dir_all(&dir).unwrap();
     let args = PlanArgs {
-        map: demo("demo.json"),
-        start: Some(Pose::new(-0.4, 0.4, 0.0)),
-        goal: Some(Pose::new(0.5, 1.0, 0.0)),
-        time_limit: Some(5.0),
+        map: room_file(&dir),
+        start: Some(Pose::new(2.0, 2.0, 0.0)),
+        goal: Some(Pose::new(10.0, 2.0, 0.0)),
+        time_limit: Some(10.0),
         ..Default::default()
     };
     let lines = run(&args);
@@ -70,12 +82,12 @@ fn a_request_line_s_goal_and_quality_options_reach_the_planner() {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan-cli-options");
     std::fs::create_dir_all(&dir).unwrap();
     let req = |extra: &str| {
-        format!(r#"{{"map_id":"demo","start":{{"x":-0.4,"y":0.4,"theta":0}},"goal":{{"x":3.0,"y":-0.5,"theta":1.0}},"time_limit_s":10{extra}}}"#)
+        format!(r#"{{"map_id":"room","start":{{"x":2,"y":2,"theta":0}},"goal":{{"x":10,"y":2,"theta":3.141592653589793}},"time_limit_s":10{extra}}}"#)
     };
     let text = [req(""), req(r#","goal_tolerance":{"xy_m":0.5},"goal_heading":"any""#), req(r#","smooth":false"#), req(r#","planner":"astar","clearance":{}"#)].join("\n");
     let path = dir.join("options.jsonl");
     std::fs::write(&path, text).unwrap();
-    let lines = run(&PlanArgs { map: demo("demo.yaml"), requests: Some(path.display().to_string()), ..Default::default() });
+    let lines = run(&PlanArgs { map: room_file(&dir), requests: Some(path.display().to_string()), ..Default::default() });
     let last = |l: &serde_json::Value| {
         let p = l["path"].as_array().unwrap_or_else(|| panic!("a path in {l}"));
         let q = p.last().unwrap();
@@ -83,13 +95,15 @@ fn a_request_line_s_goal_and_quality_options_reach_the_planner() {
     };
     let gap = |l: &serde_json::Value| {
         let (x, y) = last(l);
-        (x - 3.0).hypot(y + 0.5)
+        (x - 10.0).hypot(y - 2.0)
     };
     assert!(gap(&lines[0]) < 1e-9, "the exact goal by default: {}", lines[0]);
-    // With a tolerance the path ends on arrival, short of the exact goal.
+    // The goal faces back the way the robot comes: the exact heading needs a loop, any
+    // heading (within 0.5 m) does not.
     let g = gap(&lines[1]);
-    assert!(g > 1e-6 && g <= 0.5 + 1e-9, "ends {g} m from the goal");
-    assert!(lines[1]["length"].as_f64().unwrap() < lines[0]["length"].as_f64().unwrap());
+    assert!(g <= 0.5 + 1e-9, "ends {g} m from the goal");
+    let (exact, any) = (lines[0]["length"].as_f64().unwrap(), lines[1]["length"].as_f64().unwrap());
+    assert!(any < exact - 0.5, "any heading {any:.2} m, exact {exact:.2} m");
     // Unsmoothed: never shorter than the smoothed default.
     assert!(lines[2]["length"].as_f64().unwrap() >= lines[0]["length"].as_f64().unwrap() - 1e-9, "{}", lines[2]);
     // A clearance preference with grid A* is refused as on the wire.
