@@ -29,16 +29,21 @@
 //!   (default 3 s simulated), it asks for a new plan from where it is.
 //! - Error replies are recorded per robot (`error` in the report); a robot whose re-plan
 //!   fails retries up to 3 times, 2 s apart, then gives up (the run fails).
-use crate::net::{self, Alive, PlanFailure};
+//!
+//! # Layout
+//! - `options`: [`SimOptions`], [`SimError`].
+//! - `run_trace`: [`RunTrace`] and what it holds of each robot and obstacle.
+//! - `robot`: the per-robot state and its plan requests.
+//! - `network`: liveliness, plan requests off the loop, puts.
+use crate::net::Alive;
 use crate::guard;
 use crate::obstacles::SimObstacle;
-use crate::report::{RobotOutcome, RunReport};
-use crate::scenario::{RobotSpec, Scenario};
+use crate::report::RunReport;
+use crate::scenario::Scenario;
 use crate::truth::{clearance, disc_hits_wall, discs_overlap, Contact};
-use crate::vehicle::{Applied, Car, CarParams, Follower, Mode};
+use crate::vehicle::{Applied, Follower, Mode};
 use nomopp_proto::keys;
-use nomopp_proto::msg::{ClearancePreference, PlanRequest, PlannerKind, PlanRequestExt, PlanResponseExt, Pose, Replan, ReverseMotion, RobotState};
-use nomopp_planning::grid::OccupancyGrid;
+use nomopp_proto::msg::{Pose, Replan, RobotState};
 use nomopp_net::MapPublisher;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -46,239 +51,22 @@ use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
-use zenoh::bytes::Encoding;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::Subscriber;
-use zenoh::sample::{Sample, SampleKind};
+use zenoh::sample::Sample;
 use zenoh::Session;
 
-/// Options of the world loop.
-#[derive(Debug, Clone)]
-pub struct SimOptions {
-    /// Key prefix.
-    pub prefix: String,
-    /// Simulated seconds per wall second; 1 is real time, 0 or less as fast as possible.
-    pub speedup: f64,
-    /// How long to wait (wall) for a planner and for each plan reply.
-    pub planner_patience: Duration,
-    /// Seconds a `stop` may last (simulated) before the robot asks for a new plan.
-    pub stop_retry_s: f64,
-    /// The planning time limit each request carries, seconds.
-    pub plan_time_limit_s: f64,
-    /// Added to each robot's radius in its plan requests, metres (a safety margin: plans
-    /// may graze walls, and a car's arcs bulge up to chord^2 / 8R, 5 mm at 0.2 m chords and
-    /// R = 1 m, outside a plan's straight segments). Ground truth uses the true radius.
-    pub plan_margin_m: f64,
-    /// Set to end the current run at its next step and start no more (Ctrl-C).
-    pub interrupt: crate::interrupt::Interrupt,
-}
+mod network;
+mod options;
+mod robot;
+mod run_trace;
 
-impl Default for SimOptions {
-    fn default() -> Self {
-        SimOptions {
-            prefix: keys::DEFAULT_PREFIX.to_string(),
-            speedup: 20.0,
-            planner_patience: Duration::from_secs(60),
-            stop_retry_s: 3.0,
-            plan_time_limit_s: 5.0,
-            plan_margin_m: 0.03,
-            interrupt: crate::interrupt::Interrupt::default(),
-        }
-    }
-}
-
-/// Why the simulator could not run.
-#[derive(Debug, thiserror::Error)]
-pub enum SimError {
-    /// A zenoh declaration failed.
-    #[error("zenoh: {0}")]
-    Zenoh(String),
-    /// No planner's liveliness token was seen in time.
-    #[error("no planner alive on {key} after {waited:?}")]
-    NoPlanner {
-        /// The liveliness key expression.
-        key: String,
-        /// How long we waited.
-        waited: Duration,
-    },
-    /// The [`SimOptions::interrupt`] flag was set while waiting for a planner.
-    #[error("interrupted")]
-    Interrupted,
-}
-
-fn zerr(e: zenoh::Error) -> SimError {
-    SimError::Zenoh(e.to_string())
-}
-
-/// What a robot is doing.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Phase {
-    /// Wants a plan at or after this simulated time (when a planner is alive).
-    NeedPlan { at: f64 },
-    /// A plan request is in flight.
-    Requesting,
-    /// Following (or waiting/stopped on) a plan.
-    Following,
-    /// At its goal.
-    Done,
-    /// Gave up.
-    Failed,
-}
-
-/// A point where something happened to a robot (for pictures).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct Event {
-    /// Where.
-    pub x: f64,
-    /// Where.
-    pub y: f64,
-    /// Simulated time.
-    pub t: f64,
-    /// `replan`, `wait`, `stop`, `refused` (a Replan the robot could not join), `collision`,
-    /// `planner_lost`, `halted` (standstill after a planner loss), `planner_back`.
-    pub kind: &'static str,
-    /// Wall clock, seconds since the Unix epoch (deploy/fault-test.sh times faults with it).
-    pub wall_s: f64,
-}
-
-/// What a robot did in a run (for pictures).
-#[derive(Debug, Clone, Default)]
-pub struct RobotTrace {
-    /// Id.
-    pub id: String,
-    /// Radius.
-    pub radius: f64,
-    /// Start and goal.
-    pub start: Option<Pose>,
-    /// ...
-    pub goal: Option<Pose>,
-    /// The first plan.
-    pub global_path: Vec<Pose>,
-    /// Paths adopted later (replans).
-    pub later_paths: Vec<Vec<Pose>>,
-    /// Driven positions at 10 Hz.
-    pub travelled: Vec<(f64, f64)>,
-    /// Events.
-    pub events: Vec<Event>,
-}
-
-/// An obstacle's track in a run (for pictures).
-#[derive(Debug, Clone, Default)]
-pub struct ObstacleTrace {
-    /// Id.
-    pub id: String,
-    /// Radius.
-    pub radius: f64,
-    /// Whether it moves.
-    pub moving: bool,
-    /// Positions while visible, 10 Hz.
-    pub track: Vec<(f64, f64)>,
-}
-
-/// Everything a picture needs about one run.
-#[derive(Debug, Clone, Default)]
-pub struct RunTrace {
-    /// Robots.
-    pub robots: Vec<RobotTrace>,
-    /// Obstacles.
-    pub obstacles: Vec<ObstacleTrace>,
-}
-
-struct SimRobot {
-    spec: RobotSpec,
-    params: CarParams,
-    car: Car,
-    goal: Pose,
-    follower: Option<Follower>,
-    phase: Phase,
-    /// Generation of the latest request; replies of older ones are dropped.
-    generation: u64,
-    failures: u32,
-    outcome: RobotOutcome,
-    trace: RobotTrace,
-    contacts: HashSet<Contact>,
-    lost_planner: bool,
-}
-
-impl SimRobot {
-    fn new(spec: &RobotSpec, start: Pose) -> Self {
-        let rp = &spec.robot;
-        let params = CarParams::new(rp.radius_m(), rp.min_turning_radius_m(), rp.speed_mps());
-        let goal: Pose = spec.goal.into();
-        SimRobot {
-            spec: spec.clone(),
-            params,
-            car: Car::at(start),
-
-            goal,
-            follower: None,
-            phase: Phase::NeedPlan { at: 0.0 },
-            generation: 0,
-            failures: 0,
-            outcome: RobotOutcome {
-                id: spec.id.clone(),
-                direct_distance: (goal.x - start.x).hypot(goal.y - start.y),
-                min_wall_clearance_m: f64::INFINITY,
-                global_path_min_clearance_m: f64::INFINITY,
-                ..Default::default()
-            },
-            trace: RobotTrace {
-                id: spec.id.clone(),
-                radius: params.radius_m,
-                start: Some(start),
-                goal: Some(goal),
-                ..Default::default()
-            },
-            contacts: HashSet::new(),
-            lost_planner: false,
-        }
-    }
-
-    /// The plan request from where the robot is. A re-plan (after a stop, or the planner's
-    /// return) may drive backward: a car that braked to a stop facing a rack can only leave
-    /// backing out, and the simulated car can ([`Sim::spawn_request`] asks forward-only
-    /// first and backward only when that finds no way).
-    fn request(&self, map_id: &str, opts: &SimOptions) -> PlanRequestExt {
-        let replan = self.follower.is_some() || !self.trace.global_path.is_empty();
-        let reverse = replan.then_some(ReverseMotion { enabled: true, penalty: None, switch_penalty_m: None });
-        // The service's default clearance preference: paths keep off walls where there is
-        // room, so the car's tracking error near a rack is not a contact.
-        let base = self.request_v1(map_id, opts);
-        let clearance = (base.planner == PlannerKind::HybridAstar).then_some(ClearancePreference { weight: None, band_m: None });
-        PlanRequestExt { reverse, clearance, ..PlanRequestExt::v1(base) }
-    }
-
-    fn request_v1(&self, map_id: &str, opts: &SimOptions) -> PlanRequest {
-        let mut robot = self.spec.robot;
-        robot.radius = Some(self.params.radius_m + opts.plan_margin_m.max(0.0));
-        PlanRequest {
-            map_id: map_id.to_string(),
-            start: self.car.pose,
-            goal: self.goal,
-            planner: self.spec.planner,
-            robot,
-            time_limit_s: Some(opts.plan_time_limit_s),
-            track: true,
-            allow_unknown: false,
-            seed: None,
-        }
-    }
-
-    fn event(&mut self, t: f64, kind: &'static str) {
-        let wall_s = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64());
-        let e = Event { x: self.car.pose.x, y: self.car.pose.y, t, kind, wall_s };
-        self.trace.events.push(e);
-        if self.outcome.events.len() < 200 {
-            self.outcome.events.push(e);
-        }
-    }
-
-    fn active(&self) -> bool {
-        !matches!(self.phase, Phase::Done | Phase::Failed)
-    }
-}
-
-type PlanReply = (usize, u64, Result<PlanResponseExt, PlanFailure>);
+use network::PlanReply;
+use options::zerr;
+pub use options::{SimError, SimOptions};
+use robot::{adopt_first, Phase, SimRobot};
+pub use robot::path_length;
+pub use run_trace::{Event, ObstacleTrace, RobotTrace, RunTrace};
 
 /// The simulator: one zenoh session, the published map, the Replan and liveliness
 /// subscriptions; [`Sim::run`] plays one run.
@@ -313,84 +101,6 @@ impl Sim {
             .map_err(zerr)?;
         let map = MapPublisher::declare(&session, p, &scenario.map_id, &scenario.grid.to_map()).await.map_err(zerr)?;
         Ok(Sim { session, scenario, opts, _map: map, replans, alive_sub, alive: Alive::default(), epoch: 0.0 })
-    }
-
-    fn drain_alive(&mut self) -> bool {
-        let mut changed = false;
-        while let Ok(Some(s)) = self.alive_sub.try_recv() {
-            changed |= self.alive.apply(s.key_expr().as_str(), s.kind() == SampleKind::Put);
-        }
-        changed
-    }
-
-    /// Waits until a planner's liveliness token is seen.
-    ///
-    /// # Errors
-    /// [`SimError::NoPlanner`] after `opts.planner_patience`.
-    pub async fn wait_for_planner(&mut self) -> Result<(), SimError> {
-        let t0 = Instant::now();
-        let deadline = tokio::time::Instant::now() + self.opts.planner_patience;
-        while !self.alive.any() {
-            let next = tokio::select! {
-                r = tokio::time::timeout_at(deadline, self.alive_sub.recv_async()) => r,
-                () = self.opts.interrupt.wait() => return Err(SimError::Interrupted),
-            };
-            match next {
-                Ok(Ok(s)) => {
-                    self.alive.apply(s.key_expr().as_str(), s.kind() == SampleKind::Put);
-                }
-                _ => {
-                    return Err(SimError::NoPlanner {
-                        key: keys::alive_planner_all(&self.opts.prefix),
-                        waited: t0.elapsed(),
-                    })
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// Asks for a new plan for robot `i` from where it is; `around`: go around what stands
-    /// (the robot was stopped for too long, or refused a Replan it could not join).
-    fn spawn_request(&self, i: usize, r: &mut SimRobot, around: bool, tx: &mpsc::UnboundedSender<PlanReply>) {
-        r.generation += 1;
-        r.phase = Phase::Requesting;
-        let (session, prefix, id) = (self.session.clone(), self.opts.prefix.clone(), r.spec.id.clone());
-        let req = r.request(&self.scenario.map_id, &self.opts);
-        let (gen, tx, patience) = (r.generation, tx.clone(), self.opts.planner_patience);
-        tokio::spawn(async move {
-            // A robot held too long goes around the robots and obstacles that stand now (one
-            // stopped head-on by another in a one-lane aisle is sent another way, not back
-            // into it). Forward first: backing up is slower and a car tracks a path less
-            // closely backward; the reverse extension is the way out when forward finds
-            // none. When neither finds a way around, the plan on the map alone (the tracker
-            // then holds the robot until the way is clear).
-            let asked = PlanRequestExt { avoid_standing: around, ..req.clone() };
-            let mut later = Vec::new();
-            if req.reverse.is_some() {
-                later.push(asked.clone());
-            }
-            if around {
-                later.push(PlanRequestExt { reverse: None, ..req });
-            }
-            let first = PlanRequestExt { reverse: None, ..asked };
-            let mut res = net::request_plan(&session, &prefix, &id, &first, patience).await;
-            for next in &later {
-                if !matches!(&res, Err(f) if f.code == "no_path" || f.code == "timeout") {
-                    break;
-                }
-                res = net::request_plan(&session, &prefix, &id, next, patience).await;
-            }
-            let _ = tx.send((i, gen, res));
-        });
-    }
-
-    async fn put_json(&self, key: &str, v: &impl serde::Serialize) {
-        if let Ok(body) = serde_json::to_vec(v) {
-            if let Err(e) = self.session.put(key, body).encoding(Encoding::APPLICATION_JSON).await {
-                tracing::warn!(key, error = %e, "put failed");
-            }
-        }
     }
 
     /// Plays run number `run` with `seed` (start jitter, obstacle timing); returns its
@@ -781,24 +491,4 @@ impl Sim {
     pub fn session(&self) -> &Session {
         &self.session
     }
-}
-
-fn adopt_first(r: &mut SimRobot, plan: PlanResponseExt, grid: &OccupancyGrid) {
-    let dirs = plan.directions.unwrap_or_default();
-    let plan = plan.base;
-    r.outcome.global_path_length = path_length(&plan.path);
-    r.outcome.global_path_min_clearance_m = plan
-        .path
-        .iter()
-        .map(|p| clearance(grid, p.x, p.y, r.params.radius_m + 1.0) - r.params.radius_m)
-        .fold(f64::INFINITY, f64::min);
-    r.outcome.global_planning_time_s = plan.planning_time_s;
-    r.trace.global_path = plan.path.clone();
-    r.follower = Some(Follower::with_directions(plan.plan_id, plan.path, &dirs, &r.car.pose));
-    r.phase = Phase::Following;
-}
-
-/// Length of a polyline of poses, metres.
-pub fn path_length(path: &[Pose]) -> f64 {
-    path.windows(2).map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y)).sum()
 }
