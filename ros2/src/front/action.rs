@@ -1,0 +1,193 @@
+//! The action server of `compute_path_to_pose`: the `send_goal`, `get_result` and
+//! `cancel_goal` queries (size and attachment checked first), the goal table, and the
+//! `status` topic.
+use super::plan::plan_goal;
+use super::stats::refuse;
+use super::{lock, next_seq, now_time, Shared};
+use crate::cdr::{self, GoalStatus};
+use crate::naming::{self, Attachment};
+use std::collections::{HashMap, VecDeque};
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::watch;
+use zenoh::bytes::Encoding;
+use zenoh::query::Query;
+
+/// One goal's state.
+struct GoalEntry {
+    info: cdr::GoalInfo,
+    status: i8,
+    /// `Some((status, result))` once it has ended.
+    outcome: watch::Sender<Option<(i8, cdr::ComputePathToPoseResult)>>,
+}
+
+#[derive(Default)]
+pub(super) struct Goals {
+    order: VecDeque<cdr::Uuid>,
+    by_id: HashMap<cdr::Uuid, GoalEntry>,
+}
+
+impl Goals {
+    fn status_array(&self) -> cdr::GoalStatusArray {
+        cdr::GoalStatusArray {
+            status_list: self.order.iter().filter_map(|id| self.by_id.get(id)).map(|g| GoalStatus { goal_info: g.info, status: g.status }).collect(),
+        }
+    }
+
+    /// Forgets the oldest finished goals until at most `keep` remain.
+    fn trim(&mut self, keep: usize) {
+        while self.order.len() > keep {
+            let Some(pos) = self.order.iter().position(|id| self.by_id.get(id).is_some_and(|g| g.outcome.borrow().is_some())) else {
+                break;
+            };
+            if let Some(id) = self.order.remove(pos) {
+                self.by_id.remove(&id);
+            }
+        }
+    }
+}
+
+/// Checks size and attachment, then hands the query to its service.
+pub(super) async fn handle_query(shared: &Arc<Shared>, what: &'static str, query: Query) {
+    let Some(att) = query.attachment().and_then(|a| Attachment::from_zbytes(a).ok()) else {
+        refuse(&shared.stats.refused_attachment, what, &"a query without an rmw_zenoh attachment");
+        let _ = query.reply_err("missing or malformed rmw_zenoh attachment").await;
+        return;
+    };
+    let payload = query.payload().map(|p| p.to_bytes().to_vec()).unwrap_or_default();
+    if payload.len() > shared.settings.max_request_bytes {
+        refuse(&shared.stats.refused_oversized, what, &format!("a request of {} bytes, limit {}", payload.len(), shared.settings.max_request_bytes));
+        let _ = query.reply_err("request too large").await;
+        return;
+    }
+    let limit = shared.settings.max_request_bytes;
+    let refused = |e: cdr::CdrError| {
+        refuse(&shared.stats.refused_malformed, what, &e);
+        e.to_string()
+    };
+    match what {
+        "send_goal" => match cdr::decode::<cdr::SendGoalRequest>(&payload, limit) {
+            Ok(req) => send_goal(shared, query, att, req).await,
+            Err(e) => {
+                let _ = query.reply_err(refused(e)).await;
+            }
+        },
+        "get_result" => match cdr::decode::<cdr::GetResultRequest>(&payload, limit) {
+            Ok(req) => get_result(shared, query, att, req),
+            Err(e) => {
+                let _ = query.reply_err(refused(e)).await;
+            }
+        },
+        _ => match cdr::decode::<cdr::CancelGoalRequest>(&payload, limit) {
+            Ok(req) => cancel_goal(shared, query, att, req).await,
+            Err(e) => {
+                let _ = query.reply_err(refused(e)).await;
+            }
+        },
+    }
+}
+
+/// Replies to a service call with `msg`, echoing the client's sequence number and GID.
+async fn reply<T: serde::Serialize>(query: &Query, att: Attachment, msg: &T) {
+    let bytes = match cdr::encode(msg) {
+        Ok(b) => b,
+        Err(e) => {
+            tracing::warn!(error = %e, "cannot encode a reply");
+            return;
+        }
+    };
+    let att = Attachment { source_timestamp_ns: naming::now_ns(), ..att };
+    if let Err(e) = query.reply(query.key_expr().clone(), bytes).encoding(Encoding::ZENOH_BYTES).attachment(att.to_zbytes()).await {
+        tracing::warn!(error = %e, "ROS 2 reply failed");
+    }
+}
+
+async fn send_goal(shared: &Arc<Shared>, query: Query, att: Attachment, req: cdr::SendGoalRequest) {
+    let stamp = now_time();
+    let refused = cdr::SendGoalResponse { accepted: false, stamp };
+    if lock(&shared.goals).by_id.contains_key(&req.goal_id) {
+        refuse(&shared.stats.refused_busy, "send_goal", &"a goal id already in use");
+        return reply(&query, att, &refused).await;
+    }
+    let Ok(permit) = shared.in_flight.clone().try_acquire_owned() else {
+        refuse(&shared.stats.refused_busy, "send_goal", &format!("a goal beyond {} in flight", shared.settings.max_goals_in_flight));
+        return reply(&query, att, &refused).await;
+    };
+    let info = cdr::GoalInfo { goal_id: req.goal_id, stamp };
+    {
+        let mut goals = lock(&shared.goals);
+        goals.order.push_back(req.goal_id);
+        goals.by_id.insert(req.goal_id, GoalEntry { info, status: GoalStatus::STATUS_EXECUTING, outcome: watch::channel(None).0 });
+        goals.trim(shared.settings.max_goals_kept);
+    }
+    shared.stats.goals_accepted.fetch_add(1, Ordering::Relaxed);
+    reply(&query, att, &cdr::SendGoalResponse { accepted: true, stamp }).await;
+    drop(query);
+    publish_status(shared).await;
+    let shared = shared.clone();
+    tokio::spawn(async move {
+        let (status, result) = plan_goal(&shared, &req.goal).await;
+        drop(permit);
+        let counter = if status == GoalStatus::STATUS_SUCCEEDED { &shared.stats.goals_succeeded } else { &shared.stats.goals_aborted };
+        counter.fetch_add(1, Ordering::Relaxed);
+        if let Some(g) = lock(&shared.goals).by_id.get_mut(&req.goal_id) {
+            g.status = status;
+            g.outcome.send_replace(Some((status, result)));
+        }
+        publish_status(&shared).await;
+    });
+}
+
+fn get_result(shared: &Arc<Shared>, query: Query, att: Attachment, req: cdr::GetResultRequest) {
+    let outcome = lock(&shared.goals).by_id.get(&req.goal_id).map(|g| g.outcome.subscribe());
+    let Some(mut outcome) = outcome else {
+        // As rcl_action: an unknown goal gets STATUS_UNKNOWN and an empty result.
+        tokio::spawn(async move {
+            reply(&query, att, &cdr::GetResultResponse { status: GoalStatus::STATUS_UNKNOWN, ..Default::default() }).await;
+        });
+        return;
+    };
+    let Ok(permit) = shared.waiters.clone().try_acquire_owned() else {
+        refuse(&shared.stats.refused_busy, "get_result", &"too many result requests waiting");
+        tokio::spawn(async move {
+            let _ = query.reply_err("too many result requests waiting").await;
+        });
+        return;
+    };
+    let timeout = shared.settings.plan_timeout + Duration::from_secs(5);
+    tokio::spawn(async move {
+        let _permit = permit;
+        // The watch's guard must be gone before the reply is awaited (it is not Send).
+        let ended = match tokio::time::timeout(timeout, outcome.wait_for(|o| o.is_some())).await {
+            Ok(Ok(o)) => o.clone(),
+            _ => None,
+        };
+        let response = match ended {
+            Some((status, result)) => cdr::GetResultResponse { status, result },
+            None => cdr::GetResultResponse { status: GoalStatus::STATUS_UNKNOWN, ..Default::default() },
+        };
+        reply(&query, att, &response).await;
+    });
+}
+
+async fn cancel_goal(shared: &Arc<Shared>, query: Query, att: Attachment, req: cdr::CancelGoalRequest) {
+    // Plans run for milliseconds and the protocol has no cancel: a running goal is not
+    // cancelled (REJECTED), a finished one is TERMINATED.
+    let code = match lock(&shared.goals).by_id.get(&req.goal_info.goal_id) {
+        Some(g) if g.outcome.borrow().is_some() => cdr::CancelGoalResponse::ERROR_GOAL_TERMINATED,
+        Some(_) => cdr::CancelGoalResponse::ERROR_REJECTED,
+        None if req.goal_info.goal_id == cdr::Uuid::default() => cdr::CancelGoalResponse::ERROR_REJECTED,
+        None => cdr::CancelGoalResponse::ERROR_UNKNOWN_GOAL_ID,
+    };
+    reply(&query, att, &cdr::CancelGoalResponse { return_code: code, goals_canceling: Vec::new() }).await;
+}
+
+pub(super) async fn publish_status(shared: &Shared) {
+    let array = lock(&shared.goals).status_array();
+    let Ok(bytes) = cdr::encode(&array) else { return };
+    let att = Attachment { sequence_number: next_seq(&shared.status_seq), source_timestamp_ns: naming::now_ns(), source_gid: shared.status_gid };
+    if let Err(e) = shared.status_pub.put(bytes).attachment(att.to_zbytes()).await {
+        tracing::warn!(error = %e, "publishing the action status failed");
+    }
+}
