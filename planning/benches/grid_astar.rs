@@ -32,8 +32,7 @@
 //! implementation once over all rows, unchecked, inside `one_pass`: for
 //! `valgrind --tool=callgrind --toggle-collect='*one_pass*'`, a load-independent count.
 //!
-//! The data folder is `$NOMOPP_MOVINGAI_DIR`, else the repository's `bench/movingai`, else
-//! `shared/benchmarks/movingai` beside the repository.
+//! The data folder is `$NOMOPP_MOVINGAI_DIR`, else the repository's `bench/movingai`.
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use nomopp_planning::collision::Env;
 use nomopp_planning::geom::Pose;

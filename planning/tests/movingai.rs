@@ -10,7 +10,7 @@
 //! the 1e-3 asked for.
 //!
 //! The folder is `$NOMOPP_MOVINGAI_DIR` if set, else the copy vendored in the repository
-//! (`bench/movingai`), else `shared/benchmarks/movingai` beside the repository.
+//! (`bench/movingai`).
 use nomopp_planning::collision::Env;
 use nomopp_planning::geom::Pose;
 use nomopp_planning::grid::load::{movingai::load_movingai, scen::load_scen};
