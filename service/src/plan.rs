@@ -163,9 +163,8 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
 
 /// What `robot_id` plans around with `avoid_standing`: the other robots on `map_id` whose
 /// latest state stands (radius from their tracked plan's request, else the default) and
-/// the obstacles that stand, each grown by [`blockers::MARGIN_M`]; a disc that reaches the
-/// start is shrunk to clear it ([`StandingDisc::clear_of_start`]); one the goal's disc
-/// touches is left out.
+/// the obstacles that stand, each grown by [`blockers::MARGIN_M`]; a disc the robot's
+/// start or goal disc touches is left out.
 fn standing_discs(world: &World, map_id: &str, robot_id: &str, problem: &Problem) -> Vec<StandingDisc> {
     let robots = world.robot_states().into_iter().filter(|(id, s)| id != robot_id && s.map_id == map_id && s.speed.abs() < blockers::STANDING_SPEED_MPS).map(|(id, s)| {
         let radius = world.tracked_plan(&id).map_or(RobotParams::DEFAULT_RADIUS_M, |p| p.robot.radius_m());
@@ -177,11 +176,7 @@ fn standing_discs(world: &World, map_id: &str, robot_id: &str, problem: &Problem
         .filter(|(_, o)| o.vx.hypot(o.vy) < blockers::STANDING_SPEED_MPS)
         .map(|(_, o)| StandingDisc { x: o.x, y: o.y, radius: o.radius + blockers::MARGIN_M });
     let r = problem.robot.radius_m;
-    robots
-        .chain(obstacles)
-        .filter(|d| !d.touches(problem.goal.x, problem.goal.y, r))
-        .filter_map(|d| d.clear_of_start(problem.start.x, problem.start.y, r))
-        .collect()
+    robots.chain(obstacles).filter(|d| !d.touches(problem.start.x, problem.start.y, r) && !d.touches(problem.goal.x, problem.goal.y, r)).collect()
 }
 
 /// Plans one request; `Ok(None)` when it names a map this shard does not serve.

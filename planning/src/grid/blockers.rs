@@ -6,10 +6,8 @@
 //! alone sends each back into the other (each re-plan starts, is stopped at once, and the
 //! robot creeps a little closer every time). Planned with the standing robots as blocked
 //! discs, a robot turns away, backs out or takes another aisle: the standing robot is no
-//! longer in its way. A disc that reaches the request's start is shrunk until the start is
-//! clear of it (a robot must be able to plan out of where it stands, and two robots that
-//! crept close must still block each other's way), and left out if little of it would be
-//! left; one that covers the goal is left out (a robot parked on the goal is waited for, not
+//! longer in its way. A disc that covers the request's start or goal is left out (a robot
+//! cannot plan out of a disc it stands in, and one parked on the goal is waited for, not
 //! planned around).
 use super::OccupancyGrid;
 
@@ -33,26 +31,10 @@ pub struct StandingDisc {
     pub radius: f64,
 }
 
-/// A disc shrunk to clear a start is kept only if it is still at least this big (m).
-pub const MIN_KEPT_RADIUS_M: f64 = 0.1;
-
-/// Gap (m) left between a start's disc and a disc shrunk to clear it.
-pub const START_GAP_M: f64 = 0.02;
-
 impl StandingDisc {
     /// Whether a disc of radius `r` at `(x, y)` would touch this one.
     pub fn touches(&self, x: f64, y: f64, r: f64) -> bool {
         (self.x - x).hypot(self.y - y) < self.radius + r
-    }
-
-    /// This disc as a robot of radius `r` starting at `(x, y)` must see it: shrunk until
-    /// the start is clear of it by [`START_GAP_M`] (two robots that crept close still block
-    /// each other's way forward, and each can plan out of where it stands), or `None` when
-    /// less than [`MIN_KEPT_RADIUS_M`] would be left.
-    pub fn clear_of_start(self, x: f64, y: f64, r: f64) -> Option<StandingDisc> {
-        let room = (self.x - x).hypot(self.y - y) - r - START_GAP_M;
-        let radius = self.radius.min(room);
-        (radius >= MIN_KEPT_RADIUS_M).then_some(StandingDisc { radius, ..self })
     }
 }
 
@@ -104,16 +86,6 @@ mod tests {
         // About pi r^2 / res^2 = 78.5 cells, plus the rim cells a square touches.
         assert!((78..=120).contains(&blocked), "{blocked} cells");
         assert_eq!(g.blocked_count(false), 0, "the map itself is not changed");
-    }
-
-    #[test]
-    fn a_disc_near_the_start_is_shrunk_to_clear_it() {
-        let d = StandingDisc { x: 0.62, y: 0.0, radius: 0.4 };
-        let kept = d.clear_of_start(0.0, 0.0, 0.3).expect("room for a disc of 0.3 m");
-        assert!((kept.radius - (0.62 - 0.3 - START_GAP_M)).abs() < 1e-12);
-        assert!(!kept.touches(0.0, 0.0, 0.3));
-        assert_eq!(StandingDisc { x: 5.0, ..d }.clear_of_start(0.0, 0.0, 0.3), Some(StandingDisc { x: 5.0, ..d }));
-        assert_eq!(StandingDisc { x: 0.35, ..d }.clear_of_start(0.0, 0.0, 0.3), None);
     }
 
     #[test]
