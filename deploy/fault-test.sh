@@ -212,6 +212,19 @@ PY
     fi
 }
 
+# A probe's plan answered (probe.py writes answered_unix_s): NAME passes and FIGURE gets the
+# seconds from T0 to the answer; else NAME fails with what the probe wrote.
+answered() { # NAME FIGURE T0 PROBE_JSON
+    local name="$1" label="$2" t0="$3" probe="$4" at
+    at=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1])).get("answered_unix_s", ""))' "$probe" 2>/dev/null || true)
+    if [[ -n "$at" ]]; then
+        ok "$name"
+        figure "$label: $(awk -v a="$t0" -v b="$at" 'BEGIN{printf "%.2f", b-a}') s"
+    else
+        fail "$name ($(cat "$probe" 2>/dev/null))"
+    fi
+}
+
 wait_exit() { # CONTAINER TIMEOUT_S -> prints the exit code
     timeout "$2" docker wait "$1" 2>/dev/null || echo 124
 }
@@ -241,13 +254,7 @@ sim=$(cid sim)
 wait "$probe" || true
 code=$(wait_exit "$sim" 400)
 get_report "$sim" cold.json "$work/cold.json"
-first=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1])).get("answered_unix_s", ""))' "$work/a-probe.json" 2>/dev/null || true)
-if [[ -n "$first" ]]; then
-    ok "A: a plan is answered after a cold start"
-    figure "cold docker compose up -> first plan answered (map from the simulator): $(awk -v a="$t0" -v b="$first" 'BEGIN{printf "%.2f", b-a}') s"
-else
-    fail "A: a plan is answered after a cold start ($(cat "$work/a-probe.json"))"
-fi
+answered "A: a plan is answered after a cold start" "cold docker compose up -> first plan answered (map from the simulator)" "$t0" "$work/a-probe.json"
 for s in router planner; do
     check "A: $s container healthy" test "$(docker inspect -f '{{.State.Health.Status}}' "$(cid $s)")" = healthy
 done
@@ -269,14 +276,8 @@ sleep "$fault_after"
 tc=$(now)
 kill -KILL "$(docker inspect -f '{{.State.Pid}}' "$planner")"
 "$py" probe.py plan -e "$endpoint" --map "$fault_map" --timeout 60 >"$work/b-crash-probe.json" || true
-back=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1])).get("answered_unix_s", ""))' "$work/b-crash-probe.json" 2>/dev/null || true)
 check "B: the crashed planner was restarted by its restart policy" test "$(docker inspect -f '{{.RestartCount}}' "$planner")" -ge 1
-if [[ -n "$back" ]]; then
-    ok "B: the restarted planner answers plans on the simulator's map"
-    figure "planner crashed -> restarted planner answers a plan on its map (restart + map fetch): $(awk -v a="$tc" -v b="$back" 'BEGIN{printf "%.2f", b-a}') s"
-else
-    fail "B: the restarted planner answers plans on the simulator's map"
-fi
+answered "B: the restarted planner answers plans on the simulator's map" "planner crashed -> restarted planner answers a plan on its map (restart + map fetch)" "$tc" "$work/b-crash-probe.json"
 sleep 6
 # 2. The container killed (docker kill: no automatic restart) and started again 3 s later.
 tk=$(now)
@@ -285,13 +286,7 @@ sleep 3
 ts=$(now)
 docker start "$planner" >/dev/null
 "$py" probe.py plan -e "$endpoint" --map "$fault_map" --timeout 60 >"$work/b-kill-probe.json" || true
-back=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1])).get("answered_unix_s", ""))' "$work/b-kill-probe.json" 2>/dev/null || true)
-if [[ -n "$back" ]]; then
-    ok "B: the planner started again answers plans on the simulator's map"
-    figure "planner container started again -> answers a plan on its map: $(awk -v a="$ts" -v b="$back" 'BEGIN{printf "%.2f", b-a}') s"
-else
-    fail "B: the planner started again answers plans on the simulator's map"
-fi
+answered "B: the planner started again answers plans on the simulator's map" "planner container started again -> answers a plan on its map" "$ts" "$work/b-kill-probe.json"
 code=$(wait_exit "$sim" 400)
 get_report "$sim" kill.json "$work/kill.json"
 docker logs "$planner" >"$work/kill-planner.log" 2>&1 || true
@@ -325,14 +320,8 @@ docker network connect "$net" "$planner"
 "$py" probe.py plan -e "$endpoint" --map "$fault_map" --timeout 60 >"$work/c-probe.json" || true
 code=$(wait_exit "$sim" 400)
 get_report "$sim" partition.json "$work/partition.json"
-back=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1])).get("answered_unix_s", ""))' "$work/c-probe.json" 2>/dev/null || true)
 check "C: the same planner process reconnected (no restart)" test "$(docker inspect -f '{{.State.StartedAt}} {{.RestartCount}}' "$planner")" = "$started 0"
-if [[ -n "$back" ]]; then
-    ok "C: the reconnected planner answers plans again"
-    figure "planner reconnected -> answers a plan again: $(awk -v a="$tr" -v b="$back" 'BEGIN{printf "%.2f", b-a}') s"
-else
-    fail "C: the reconnected planner answers plans again"
-fi
+answered "C: the reconnected planner answers plans again" "planner reconnected -> answers a plan again" "$tr" "$work/c-probe.json"
 report_checks "C" "$work/partition.json" "$code" "stop:$td"
 [[ -f "$work/partition.json.1.figure" ]] && figure "planner cut off for 3 s: $(cat "$work/partition.json.1.figure")"
 [[ $code -eq 0 ]] || logs_on_failure
@@ -356,14 +345,8 @@ docker restart -t 0 "$router" >/dev/null
 "$py" probe.py plan -e "$endpoint" --map "$fault_map" --timeout 60 >"$work/r-probe.json" || true
 code=$(wait_exit "$sim" 400)
 get_report "$sim" router.json "$work/router.json"
-back=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1])).get("answered_unix_s", ""))' "$work/r-probe.json" 2>/dev/null || true)
 check "R: the planner process lived through it (no restart)" test "$(docker inspect -f '{{.State.StartedAt}} {{.RestartCount}}' "$planner")" = "$started 0"
-if [[ -n "$back" ]]; then
-    ok "R: plans are answered through the restarted router"
-    figure "router restarted -> a plan answered through it: $(awk -v a="$tr" -v b="$back" 'BEGIN{printf "%.2f", b-a}') s"
-else
-    fail "R: plans are answered through the restarted router"
-fi
+answered "R: plans are answered through the restarted router" "router restarted -> a plan answered through it" "$tr" "$work/r-probe.json"
 report_checks "R" "$work/router.json" "$code" "stop:$tr"
 [[ -f "$work/router.json.1.figure" ]] && figure "router restarted: $(cat "$work/router.json.1.figure")"
 [[ $code -eq 0 ]] || logs_on_failure
