@@ -44,16 +44,18 @@ pub fn with_standing(grid: &OccupancyGrid, discs: &[StandingDisc]) -> OccupancyG
     let mut out = grid.clone();
     let res = grid.resolution();
     let (ox, oy) = grid.origin();
+    let (fx, fy) = grid.far_corner();
+    // The cell of coordinate `v` along an axis from `o` with `n` cells, clamped onto the map.
+    let cell = |v: f64, o: f64, n: usize| (((v - o) / res).floor().max(0.0) as usize).min(n.saturating_sub(1));
     for d in discs {
         if !(d.x.is_finite() && d.y.is_finite() && d.radius.is_finite()) || d.radius <= 0.0 {
             continue;
         }
-        let cell = |v: f64, o: f64, n: usize| (((v - o) / res).floor().max(0.0) as usize).min(n.saturating_sub(1));
-        let (x0, x1) = (cell(d.x - d.radius, ox, grid.width()), cell(d.x + d.radius, ox, grid.width()));
-        let (y0, y1) = (cell(d.y - d.radius, oy, grid.height()), cell(d.y + d.radius, oy, grid.height()));
-        if d.x + d.radius < ox || d.y + d.radius < oy || d.x - d.radius > ox + grid.width() as f64 * res || d.y - d.radius > oy + grid.height() as f64 * res {
+        if d.x + d.radius < ox || d.y + d.radius < oy || d.x - d.radius > fx || d.y - d.radius > fy {
             continue;
         }
+        let (x0, x1) = (cell(d.x - d.radius, ox, grid.width()), cell(d.x + d.radius, ox, grid.width()));
+        let (y0, y1) = (cell(d.y - d.radius, oy, grid.height()), cell(d.y + d.radius, oy, grid.height()));
         for cy in y0..=y1 {
             for cx in x0..=x1 {
                 // The nearest point of the cell's square to the centre.
