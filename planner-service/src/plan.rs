@@ -52,7 +52,7 @@ use nomopp_planning::grid::load::{load_map, map_id_for, scen::load_scen};
 use nomopp_planning::grid::OccupancyGrid;
 use nomopp_planning::search::{planner_for_parts, Budget, PlanOptions, Problem, RobotModel};
 use clap::{ArgGroup, Args};
-use nomopp_proto::msg::{ClearancePreference, PlanResponse, PlanResponseExt, PlannerKind, ReverseMotion, RobotParams};
+use nomopp_proto::msg::{ClearancePreference, PlanRequestExt, PlanResponse, PlanResponseExt, PlannerKind, ReverseMotion, RobotParams};
 use nomopp_proto::validate::{check_plan_request_ext, check_pose, decode_plan_request_ext, Limits};
 use std::io::{BufRead, Read, Write};
 use std::sync::Arc;
@@ -179,6 +179,55 @@ struct Query {
     length_scale: f64,
 }
 
+impl Query {
+    /// A query from the command's flags alone (`--start/--goal` and `--scen`): the flags'
+    /// planner, robot, time limit, unknown-cell and reverse settings over the defaults given
+    /// here; the request options at the protocol's defaults (smoothed, no clearance
+    /// preference, exact goal).
+    fn from_flags(args: &PlanArgs, start: Pose, goal: Pose, default_planner: PlannerKind, default_radius_m: f64) -> Self {
+        Query {
+            start,
+            goal,
+            planner: args.planner.unwrap_or(default_planner),
+            robot: RobotModel {
+                radius_m: args.radius.unwrap_or(default_radius_m),
+                min_turning_radius_m: args.min_turning_radius.unwrap_or(RobotParams::DEFAULT_MIN_TURNING_RADIUS_M),
+            },
+            time_limit_s: args.time_limit,
+            allow_unknown: args.allow_unknown,
+            reverse: args.reverse_motion(),
+            smooth: true,
+            clearance: None,
+            options: PlanOptions::default(),
+            length_scale: 1.0,
+        }
+    }
+
+    /// A query from one `--requests` line: the request's own fields, where a flag given
+    /// on the command line overrides them (planner and reverse are applied before the
+    /// request is checked, see [`run`]).
+    fn from_request(args: &PlanArgs, ext: PlanRequestExt) -> Self {
+        let options = PlanOptions::from_request(&ext);
+        let req = ext.base;
+        Query {
+            start: req.start,
+            goal: req.goal,
+            planner: req.planner,
+            robot: RobotModel {
+                radius_m: args.radius.unwrap_or(req.robot.radius_m()),
+                min_turning_radius_m: args.min_turning_radius.unwrap_or(req.robot.min_turning_radius_m()),
+            },
+            time_limit_s: args.time_limit.or(req.time_limit_s),
+            allow_unknown: args.allow_unknown || req.allow_unknown,
+            reverse: ext.reverse,
+            smooth: ext.smooth,
+            clearance: ext.clearance,
+            options,
+            length_scale: 1.0,
+        }
+    }
+}
+
 /// The map and its two possible environments (unknown blocked or free), built on demand.
 struct World {
     grid: Arc<OccupancyGrid>,
@@ -301,27 +350,10 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<Summary, String> {
     let res = grid.resolution();
     let (w, h) = (grid.width(), grid.height());
     let mut world = World { grid: Arc::new(grid), envs: [None, None] };
-    let robot = |default_radius: f64| RobotModel {
-        radius_m: args.radius.unwrap_or(default_radius),
-        min_turning_radius_m: args.min_turning_radius.unwrap_or(RobotParams::DEFAULT_MIN_TURNING_RADIUS_M),
-    };
-
     if let (Some(start), Some(goal)) = (args.start, args.goal) {
         let start = check_pose("start", start).map_err(|e| e.message)?;
         let goal = check_pose("goal", goal).map_err(|e| e.message)?;
-        let q = Query {
-            start,
-            goal,
-            planner: args.planner.unwrap_or_default(),
-            robot: robot(RobotParams::DEFAULT_RADIUS_M),
-            time_limit_s: args.time_limit,
-            allow_unknown: args.allow_unknown,
-            reverse: args.reverse_motion(),
-            smooth: true,
-            clearance: None,
-            options: PlanOptions::default(),
-            length_scale: 1.0,
-        };
+        let q = Query::from_flags(args, start, goal, PlannerKind::default(), RobotParams::DEFAULT_RADIUS_M);
         summary.emit(out, plan_one(&mut world, &q, 1, &map_id))?;
         return Ok(summary);
     }
@@ -348,30 +380,7 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<Summary, String> {
             });
             let answer = match decoded {
                 Err(e) => Err(nomopp_proto::Error::new(e.code, format!("{path}:{}: {}", i + 1, e.message))),
-                Ok(ext) => {
-                    let options = PlanOptions::from_request(&ext);
-                    let (smooth, clearance) = (ext.smooth, ext.clearance);
-                    let (req, reverse) = (ext.base, ext.reverse);
-                    let q = Query {
-                        start: req.start,
-                        goal: req.goal,
-                        planner: req.planner,
-                        robot: RobotModel {
-                            radius_m: args.radius.unwrap_or(req.robot.radius_m()),
-                            min_turning_radius_m: args
-                                .min_turning_radius
-                                .unwrap_or(req.robot.min_turning_radius_m()),
-                        },
-                        time_limit_s: args.time_limit.or(req.time_limit_s),
-                        allow_unknown: args.allow_unknown || req.allow_unknown,
-                        reverse,
-                        smooth,
-                        clearance,
-                        options,
-                        length_scale: 1.0,
-                    };
-                    plan_one(&mut world, &q, n, &map_id)
-                }
+                Ok(ext) => plan_one(&mut world, &Query::from_request(args, ext), n, &map_id),
             };
             summary.emit(out, answer)?;
         }
@@ -395,17 +404,8 @@ pub fn run(args: &PlanArgs, out: &mut dyn Write) -> Result<Summary, String> {
                 Pose::new(x, y, 0.0)
             };
             let q = Query {
-                start: cell(e.start),
-                goal: cell(e.goal),
-                planner: args.planner.unwrap_or(PlannerKind::Astar),
-                robot: robot(0.0),
-                time_limit_s: args.time_limit,
-                allow_unknown: args.allow_unknown,
-                reverse: args.reverse_motion(),
-                smooth: true,
-                clearance: None,
-                options: PlanOptions::default(),
                 length_scale: 1.0 / res,
+                ..Query::from_flags(args, cell(e.start), cell(e.goal), PlannerKind::Astar, 0.0)
             };
             summary.emit(out, plan_one(&mut world, &q, n, &map_id))?;
         }
