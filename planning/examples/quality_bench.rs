@@ -91,6 +91,8 @@ fn configs(sweep: bool) -> Vec<Config> {
     ];
     if sweep {
         v.extend([
+            Config { name: "refine_fine", params: HybridAstarParams { smooth: Some(SmoothParams { refine_min_step_m: 0.025, refine_rounds: 8, ..SmoothParams::default() }), ..d.clone() } },
+            Config { name: "refine_fine_passes_8", params: HybridAstarParams { smooth: Some(SmoothParams { refine_min_step_m: 0.025, refine_rounds: 8, passes: 8, min_gain_m: 0.001, ..SmoothParams::default() }), ..d.clone() } },
             Config { name: "weight_1.2", params: HybridAstarParams { heuristic_weight: 1.2, ..d.clone() } },
             Config { name: "weight_2.0", params: HybridAstarParams { heuristic_weight: 2.0, ..d.clone() } },
             Config { name: "bins_36", params: HybridAstarParams { heading_bins: 36, ..d.clone() } },

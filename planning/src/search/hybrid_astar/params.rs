@@ -129,6 +129,9 @@ impl HybridAstarParams {
         if p.clearance.is_some_and(|c| !c.is_valid()) {
             return Err(PlanError::Invalid("the clearance weight must be finite and not negative, its band positive".into()));
         }
+        if p.smooth.is_some_and(|sm| !(sm.refine_min_step_m.is_finite() && sm.refine_min_step_m >= 1e-3)) {
+            return Err(PlanError::Invalid("the smoother's smallest anchor step must be at least 1 mm".into()));
+        }
         let rev = &p.reverse;
         if !(rev.penalty.is_finite() && rev.penalty >= 1.0) || !ok(rev.switch_penalty_m) {
             return Err(PlanError::Invalid("the reverse penalty must be at least 1 and the switch penalty not negative".into()));

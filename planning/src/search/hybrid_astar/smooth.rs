@@ -46,11 +46,15 @@ pub struct SmoothParams {
     /// After each pass, move the anchors between shortcuts while that shortens the two
     /// curves through them. Default true.
     pub refine: bool,
+    /// The anchor moves' steps halve from 0.4 m down to this. Default 0.1 m.
+    pub refine_min_step_m: f64,
+    /// Rounds over the anchors per step at most. Default 4.
+    pub refine_rounds: u32,
 }
 
 impl Default for SmoothParams {
     fn default() -> Self {
-        SmoothParams { passes: 4, min_gain_m: 0.01, refine: true }
+        SmoothParams { passes: 4, min_gain_m: 0.01, refine: true, refine_min_step_m: 0.1, refine_rounds: 4 }
     }
 }
 
@@ -182,7 +186,7 @@ impl Piece {
 fn shortcut_pass(q: &[Pose], spec: &SmoothSpec<'_>, params: &SmoothParams, budget: &Budget) -> Vec<Pose> {
     let mut pieces = shortcut_pieces(q, spec, budget);
     if params.refine {
-        refine(q[0], &mut pieces, spec, budget);
+        refine(q[0], &mut pieces, spec, params, budget);
     }
     let mut out = vec![q[0]];
     for pose in pieces.into_iter().flat_map(|p| p.poses) {
@@ -213,15 +217,16 @@ fn push_distinct(out: &mut Vec<Pose>, pose: Pose) {
 
 /// Moves each anchor that joins a shortcut to its neighbours (sideways, along, turned) while
 /// the two curves through it get cheaper and stay free: coordinate descent with steps of
-/// 0.4, 0.2 and 0.1 m (half that in radians), at most 4 rounds over the anchors per step.
-/// A move is walked (collision-checked) only if the two arcs' lengths could beat the cost.
-fn refine(start: Pose, pieces: &mut [Piece], spec: &SmoothSpec<'_>, budget: &Budget) {
+/// 0.4, 0.2, ... m down to [`SmoothParams::refine_min_step_m`] (half that in radians), at
+/// most [`SmoothParams::refine_rounds`] rounds over the anchors per step. A move is walked
+/// (collision-checked) only if the two arcs' lengths could beat the cost.
+fn refine(start: Pose, pieces: &mut [Piece], spec: &SmoothSpec<'_>, params: &SmoothParams, budget: &Budget) {
     let n = pieces.len();
     if n < 2 {
         return;
     }
     let mut step_m = 0.4;
-    while step_m >= 0.1 - 1e-12 {
+    while step_m >= params.refine_min_step_m - 1e-12 {
         let step_rad = 0.5 * step_m;
         let mut rounds = 0;
         loop {
@@ -268,7 +273,7 @@ fn refine(start: Pose, pieces: &mut [Piece], spec: &SmoothSpec<'_>, budget: &Bud
                 }
             }
             rounds += 1;
-            if !improved || rounds >= 4 {
+            if !improved || rounds >= params.refine_rounds {
                 break;
             }
         }
