@@ -1,7 +1,7 @@
 //! `planner-service serve`: its flags ([`ServeArgs`], each also read from a `NOMOPP_*`
 //! environment variable) and their translation into the service's [`Settings`], and the
 //! watchdog that bounds how long a shutdown may take ([`exit_watchdog`]), and the optional
-//! ROS 2 front beside the service ([`run_with_ros2`], `--ros2 rmw-zenoh`, docs/ros2.md).
+//! ROS 2 front beside the service ([`run_with_ros2`], `--ros2 rmw-zenoh` or `--ros2 bridge`, docs/ros2.md).
 use clap::{Args, ValueEnum};
 use nomopp_net::CommonArgs;
 use nomopp_proto::keys;
@@ -99,11 +99,13 @@ pub struct ServeArgs {
     #[arg(long, env = "NOMOPP_MAPS", value_delimiter = ',')]
     pub maps: Vec<String>,
     /// Also serve ROS 2 (docs/ros2.md): `rmw-zenoh` speaks rmw_zenoh's conventions on this
-    /// zenoh network (/map in, the compute_path_to_pose action, /plan out). `bridge` (a DDS
-    /// bridge) is not built. Off by default.
+    /// zenoh network (/map in, the compute_path_to_pose action, /plan out); `bridge` uses
+    /// zenoh-bridge-ros2dds's plain keys instead, for a DDS graph behind that bridge. Off by
+    /// default.
     #[arg(long, env = "NOMOPP_ROS2", value_enum)]
     pub ros2: Option<Ros2Mode>,
-    /// ROS domain id of the ROS 2 front.
+    /// ROS domain id of the ROS 2 front (rmw-zenoh only: with a bridge the DDS domain is
+    /// the bridge's).
     #[arg(long, env = "ROS_DOMAIN_ID", default_value_t = 0)]
     pub ros_domain_id: u32,
     /// ROS namespace of the ROS 2 front's node and names (empty: none).
@@ -119,7 +121,7 @@ pub struct ServeArgs {
 pub enum Ros2Mode {
     /// rmw_zenoh's key expressions, attachments and liveliness tokens on this zenoh network.
     RmwZenoh,
-    /// A DDS bridge (zenoh-bridge-ros2dds); not built.
+    /// zenoh-bridge-ros2dds's plain keys, for a DDS ROS 2 graph behind that bridge.
     Bridge,
 }
 
@@ -211,29 +213,27 @@ impl ServeArgs {
 }
 
 impl ServeArgs {
-    /// The ROS 2 front's settings, when `--ros2 rmw-zenoh` asks for one.
+    /// The ROS 2 front's settings, when `--ros2` asks for one.
     ///
     /// # Errors
-    /// A message for `--ros2 bridge` (not built) or unusable `--ros-*` values.
+    /// A message for unusable `--ros-*` values.
     pub fn ros2_front(&self, settings: &Settings) -> Result<Option<nomopp_ros2::FrontSettings>, String> {
-        match self.ros2 {
-            None => Ok(None),
-            Some(Ros2Mode::Bridge) => Err("--ros2 bridge (a DDS ROS 2 graph through zenoh-bridge-ros2dds) is not built; \
-                 only --ros2 rmw-zenoh is (docs/ros2.md)"
-                .to_string()),
-            Some(Ros2Mode::RmwZenoh) => {
-                let front = nomopp_ros2::FrontSettings {
-                    prefix: settings.prefix.clone(),
-                    domain_id: self.ros_domain_id,
-                    namespace: self.ros_namespace.clone(),
-                    map_id: self.ros_map_id.clone(),
-                    max_map_bytes: settings.limits.max_payload_bytes,
-                    ..nomopp_ros2::FrontSettings::default()
-                };
-                front.check()?;
-                Ok(Some(front))
-            }
-        }
+        let naming = match self.ros2 {
+            None => return Ok(None),
+            Some(Ros2Mode::RmwZenoh) => nomopp_ros2::Naming::RmwZenoh,
+            Some(Ros2Mode::Bridge) => nomopp_ros2::Naming::Bridge,
+        };
+        let front = nomopp_ros2::FrontSettings {
+            naming,
+            prefix: settings.prefix.clone(),
+            domain_id: self.ros_domain_id,
+            namespace: self.ros_namespace.clone(),
+            map_id: self.ros_map_id.clone(),
+            max_map_bytes: settings.limits.max_payload_bytes,
+            ..nomopp_ros2::FrontSettings::default()
+        };
+        front.check()?;
+        Ok(Some(front))
     }
 
     /// The zenoh config of the ROS 2 front's own session: the same flags, but a client that
@@ -364,12 +364,18 @@ mod tests {
     fn ros2_flags() {
         let cli = Cli::try_parse_from(["x", "--instance", "i"]).unwrap();
         assert_eq!(cli.serve.ros2_front(&cli.serve.settings().unwrap()).unwrap(), None);
-        let cli = Cli::try_parse_from(["x", "--instance", "i", "--ros2", "bridge"]).unwrap();
-        assert!(cli.serve.ros2_front(&cli.serve.settings().unwrap()).unwrap_err().contains("not built"));
+        let cli = Cli::try_parse_from(["x", "--instance", "i", "--ros2", "bridge", "--ros-namespace", "r1", "-l", "tcp/127.0.0.1:7447"]).unwrap();
+        let front = cli.serve.ros2_front(&cli.serve.settings().unwrap()).unwrap().unwrap();
+        assert_eq!((front.naming, front.namespace.as_str()), (nomopp_ros2::Naming::Bridge, "r1"));
+        assert_eq!(nomopp_ros2::front::ros_keys(&front).send_goal, "r1/compute_path_to_pose/_action/send_goal");
+        assert!(cli.serve.ros2_zenoh_config().is_ok());
+        let cli = Cli::try_parse_from(["x", "--instance", "i", "--ros2", "bridge", "--ros-namespace", "a b"]).unwrap();
+        assert!(cli.serve.ros2_front(&cli.serve.settings().unwrap()).is_err());
         let cli = Cli::try_parse_from(["x", "--instance", "i", "--ros2", "rmw-zenoh", "--ros-domain-id", "7", "--ros-namespace", "r1",
             "--ros-map-id", "floor2", "-l", "tcp/0.0.0.0:7447", "--no-multicast-scouting"]).unwrap();
         let front = cli.serve.ros2_front(&cli.serve.settings().unwrap()).unwrap().unwrap();
         assert_eq!((front.domain_id, front.namespace.as_str(), front.map_id.as_str()), (7, "r1", "floor2"));
+        assert_eq!(front.naming, nomopp_ros2::Naming::RmwZenoh);
         assert!(cli.serve.ros2_zenoh_config().is_ok());
         let cli = Cli::try_parse_from(["x", "--instance", "i", "--ros2", "rmw-zenoh", "--ros-map-id", "a/b"]).unwrap();
         assert!(cli.serve.ros2_front(&cli.serve.settings().unwrap()).is_err());

@@ -19,4 +19,4 @@ pub mod convert;
 pub mod front;
 pub mod naming;
 
-pub use front::{run, FrontSettings};
+pub use front::{run, FrontSettings, Naming};

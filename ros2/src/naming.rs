@@ -83,6 +83,13 @@ pub fn data_key(domain_id: u32, fq_name: &str, type_name: &str, type_hash: &str)
     format!("{domain_id}/{}/{type_name}/{type_hash}", fq_name.trim_matches('/'))
 }
 
+/// The key zenoh-bridge-ros2dds uses for a topic, service or action part: the fully
+/// qualified name without its outer `/` (the bridge's own namespace, when it has one, is
+/// the front's namespace here).
+pub fn bridge_key(fq_name: &str) -> String {
+    fq_name.trim_matches('/').to_string()
+}
+
 /// rmw's reliability, durability and history enums, by their numbers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Qos {

@@ -3,7 +3,7 @@
 //! `status` topic.
 use super::plan::plan_goal;
 use super::stats::refuse;
-use super::{lock, next_seq, now_time, Shared};
+use super::{lock, now_time, put_attachment, Naming, Shared};
 use crate::cdr::{self, GoalStatus};
 use crate::naming::{self, Attachment};
 use std::collections::{HashMap, VecDeque};
@@ -50,10 +50,18 @@ impl Goals {
 
 /// Checks size and attachment, then hands the query to its service.
 pub(super) async fn handle_query(shared: &Arc<Shared>, what: &'static str, query: Query) {
-    let Some(att) = query.attachment().and_then(|a| Attachment::from_zbytes(a).ok()) else {
-        refuse(&shared.stats.refused_attachment, what, &"a query without an rmw_zenoh attachment");
-        let _ = query.reply_err("missing or malformed rmw_zenoh attachment").await;
-        return;
+    // rmw_zenoh's clients send an attachment that the reply must echo; the bridge sends its
+    // DDS request id instead and restores it on the reply itself, so none is needed.
+    let att = match shared.settings.naming {
+        Naming::RmwZenoh => match query.attachment().and_then(|a| Attachment::from_zbytes(a).ok()) {
+            Some(att) => Some(att),
+            None => {
+                refuse(&shared.stats.refused_attachment, what, &"a query without an rmw_zenoh attachment");
+                let _ = query.reply_err("missing or malformed rmw_zenoh attachment").await;
+                return;
+            }
+        },
+        Naming::Bridge => None,
     };
     let payload = query.payload().map(|p| p.to_bytes().to_vec()).unwrap_or_default();
     if payload.len() > shared.settings.max_request_bytes {
@@ -88,8 +96,9 @@ pub(super) async fn handle_query(shared: &Arc<Shared>, what: &'static str, query
     }
 }
 
-/// Replies to a service call with `msg`, echoing the client's sequence number and GID.
-async fn reply<T: serde::Serialize>(query: &Query, att: Attachment, msg: &T) {
+/// Replies to a service call with `msg`, echoing the client's sequence number and GID
+/// (rmw_zenoh), or with the bare payload (bridge: `att` is `None`).
+async fn reply<T: serde::Serialize>(query: &Query, att: Option<Attachment>, msg: &T) {
     let bytes = match cdr::encode(msg) {
         Ok(b) => b,
         Err(e) => {
@@ -97,13 +106,13 @@ async fn reply<T: serde::Serialize>(query: &Query, att: Attachment, msg: &T) {
             return;
         }
     };
-    let att = Attachment { source_timestamp_ns: naming::now_ns(), ..att };
-    if let Err(e) = query.reply(query.key_expr().clone(), bytes).encoding(Encoding::ZENOH_BYTES).attachment(att.to_zbytes()).await {
+    let att = att.map(|a| Attachment { source_timestamp_ns: naming::now_ns(), ..a }.to_zbytes());
+    if let Err(e) = query.reply(query.key_expr().clone(), bytes).encoding(Encoding::ZENOH_BYTES).attachment(att).await {
         tracing::warn!(error = %e, "ROS 2 reply failed");
     }
 }
 
-async fn send_goal(shared: &Arc<Shared>, query: Query, att: Attachment, req: cdr::SendGoalRequest) {
+async fn send_goal(shared: &Arc<Shared>, query: Query, att: Option<Attachment>, req: cdr::SendGoalRequest) {
     let stamp = now_time();
     let refused = cdr::SendGoalResponse { accepted: false, stamp };
     if lock(&shared.goals).by_id.contains_key(&req.goal_id) {
@@ -139,7 +148,7 @@ async fn send_goal(shared: &Arc<Shared>, query: Query, att: Attachment, req: cdr
     });
 }
 
-fn get_result(shared: &Arc<Shared>, query: Query, att: Attachment, req: cdr::GetResultRequest) {
+fn get_result(shared: &Arc<Shared>, query: Query, att: Option<Attachment>, req: cdr::GetResultRequest) {
     let outcome = lock(&shared.goals).by_id.get(&req.goal_id).map(|g| g.outcome.subscribe());
     let Some(mut outcome) = outcome else {
         // As rcl_action: an unknown goal gets STATUS_UNKNOWN and an empty result.
@@ -171,7 +180,7 @@ fn get_result(shared: &Arc<Shared>, query: Query, att: Attachment, req: cdr::Get
     });
 }
 
-async fn cancel_goal(shared: &Arc<Shared>, query: Query, att: Attachment, req: cdr::CancelGoalRequest) {
+async fn cancel_goal(shared: &Arc<Shared>, query: Query, att: Option<Attachment>, req: cdr::CancelGoalRequest) {
     // Plans run for milliseconds and the protocol has no cancel: a running goal is not
     // cancelled (REJECTED), a finished one is TERMINATED.
     let code = match lock(&shared.goals).by_id.get(&req.goal_info.goal_id) {
@@ -186,8 +195,8 @@ async fn cancel_goal(shared: &Arc<Shared>, query: Query, att: Attachment, req: c
 pub(super) async fn publish_status(shared: &Shared) {
     let array = lock(&shared.goals).status_array();
     let Ok(bytes) = cdr::encode(&array) else { return };
-    let att = Attachment { sequence_number: next_seq(&shared.status_seq), source_timestamp_ns: naming::now_ns(), source_gid: shared.status_gid };
-    if let Err(e) = shared.status_pub.put(bytes).attachment(att.to_zbytes()).await {
+    let att = put_attachment(shared, &shared.status_seq, shared.status_gid);
+    if let Err(e) = shared.status_pub.put(bytes).attachment(att).await {
         tracing::warn!(error = %e, "publishing the action status failed");
     }
 }

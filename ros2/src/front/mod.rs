@@ -52,7 +52,7 @@ use entities::{entities, Keys};
 pub use entities::{ros_keys, RosKeys};
 use map::{install_map, InstalledMap};
 use settings::zerr;
-pub use settings::{FrontError, FrontSettings};
+pub use settings::{FrontError, FrontSettings, Naming};
 pub use stats::FrontStats;
 
 /// rmw_zenoh's heartbeat period of a RELIABLE + TRANSIENT_LOCAL publisher's miss detection.
@@ -201,15 +201,27 @@ pub async fn run_with_stats(
         }));
     }
     let mut declared = Vec::new();
-    for (_, token) in &tokens {
-        declared.push(session.liveliness().declare_token(token.clone()).await.map_err(zerr("declare liveliness token"))?);
+    match shared.settings.naming {
+        Naming::RmwZenoh => {
+            for (_, token) in &tokens {
+                declared.push(session.liveliness().declare_token(token.clone()).await.map_err(zerr("declare liveliness token"))?);
+            }
+            tracing::info!(
+                domain_id = shared.settings.domain_id,
+                map = %shared.keys.map,
+                send_goal = %shared.keys.send_goal,
+                "ROS 2 front (rmw_zenoh) ready"
+            );
+        }
+        // zenoh-bridge-ros2dds needs no token: it routes a DDS entity it discovers as soon
+        // as zenoh matching shows a counterpart on the plain key (docs/ros2.md).
+        Naming::Bridge => tracing::info!(
+            map = %shared.keys.map,
+            plan = %shared.keys.plan,
+            send_goal = %shared.keys.send_goal,
+            "ROS 2 front (zenoh-bridge-ros2dds naming) ready"
+        ),
     }
-    tracing::info!(
-        domain_id = shared.settings.domain_id,
-        map = %shared.keys.map,
-        send_goal = %shared.keys.send_goal,
-        "ROS 2 front (rmw_zenoh) ready"
-    );
     publish_status(&shared).await;
 
     shutdown.await;
@@ -225,4 +237,15 @@ pub async fn run_with_stats(
 
 fn next_seq(counter: &AtomicU64) -> i64 {
     i64::try_from(counter.fetch_add(1, Ordering::Relaxed)).unwrap_or(i64::MAX)
+}
+
+/// The attachment of a put by the publisher with `gid`: rmw_zenoh's, or none for the
+/// bridge (which forwards only the payload to DDS).
+fn put_attachment(shared: &Shared, counter: &AtomicU64, gid: [u8; 16]) -> Option<zenoh::bytes::ZBytes> {
+    match shared.settings.naming {
+        Naming::RmwZenoh => {
+            Some(naming::Attachment { sequence_number: next_seq(counter), source_timestamp_ns: naming::now_ns(), source_gid: gid }.to_zbytes())
+        }
+        Naming::Bridge => None,
+    }
 }

@@ -1,10 +1,9 @@
 //! One goal planned: checked (planner, start, frames), sent as a plan query on
 //! `{p}/plan/{robot_id}`, its answer turned into the action's result, and a path published
 //! on `/plan`.
-use super::{lock, next_seq, now_time, Shared};
+use super::{lock, now_time, put_attachment, Shared};
 use crate::cdr::{self, nav2_error, GoalStatus};
 use crate::convert;
-use crate::naming::{self, Attachment};
 use nomopp_proto::error::{Error as ProtoError, ErrorCode};
 use nomopp_proto::keys;
 use nomopp_proto::msg::{PlanResponse, PlannerKind};
@@ -101,8 +100,8 @@ pub(super) async fn plan_goal(shared: &Shared, goal: &cdr::ComputePathToPoseGoal
 
 async fn publish_plan(shared: &Shared, path: &cdr::Path) {
     let Ok(bytes) = cdr::encode(path) else { return };
-    let att = Attachment { sequence_number: next_seq(&shared.plan_seq), source_timestamp_ns: naming::now_ns(), source_gid: shared.plan_gid };
-    if let Err(e) = shared.plan_pub.put(bytes).encoding(Encoding::ZENOH_BYTES).attachment(att.to_zbytes()).await {
+    let att = put_attachment(shared, &shared.plan_seq, shared.plan_gid);
+    if let Err(e) = shared.plan_pub.put(bytes).encoding(Encoding::ZENOH_BYTES).attachment(att).await {
         tracing::warn!(error = %e, "publishing /plan failed");
     }
 }

@@ -4,9 +4,25 @@ use crate::convert::UnknownCells;
 use nomopp_proto::keys;
 use std::time::Duration;
 
+/// Which zenoh convention the front's ROS keys follow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Naming {
+    /// rmw_zenoh's: `<domain>/<name>/<type>/<hash>` keys, the attachment on every put,
+    /// query and reply, and `@ros2_lv` liveliness tokens (docs/ros2.md, "Keys and QoS").
+    #[default]
+    RmwZenoh,
+    /// zenoh-bridge-ros2dds's: the plain name (`map`, `plan`,
+    /// `compute_path_to_pose/_action/send_goal`, ...) under the namespace, no domain or type
+    /// hash, no attachment required or sent, no liveliness tokens. The bridge finds the
+    /// front's keys by zenoh matching; the DDS domain is the bridge's.
+    Bridge,
+}
+
 /// What the front is and how much it accepts.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrontSettings {
+    /// Which convention the keys follow.
+    pub naming: Naming,
     /// The nomopp key prefix.
     pub prefix: String,
     /// ROS domain id (the first chunk of every ROS key).
@@ -42,6 +58,7 @@ pub struct FrontSettings {
 impl Default for FrontSettings {
     fn default() -> Self {
         FrontSettings {
+            naming: Naming::RmwZenoh,
             prefix: keys::DEFAULT_PREFIX.to_string(),
             domain_id: 0,
             namespace: String::new(),
