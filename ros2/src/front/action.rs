@@ -2,7 +2,7 @@
 //! `cancel_goal` queries (size and attachment checked first), the goal table, and the
 //! `status` topic.
 use super::plan::plan_goal;
-use super::stats::refuse;
+use super::stats::{refuse, FrontStats};
 use super::{lock, now_time, put_attachment, Naming, Shared};
 use crate::cdr::{self, GoalStatus};
 use crate::naming::{self, Attachment};
@@ -70,6 +70,10 @@ pub(super) async fn handle_query(shared: &Arc<Shared>, what: &'static str, query
         return;
     }
     let limit = shared.settings.max_request_bytes;
+    let payload = match shared.settings.naming {
+        Naming::Bridge => bridge_request(&shared.stats, what, &payload, query.attachment(), limit),
+        Naming::RmwZenoh => payload,
+    };
     let refused = |e: cdr::CdrError| {
         refuse(&shared.stats.refused_malformed, what, &e);
         e.to_string()
@@ -94,6 +98,47 @@ pub(super) async fn handle_query(shared: &Arc<Shared>, what: &'static str, query
             }
         },
     }
+}
+
+/// zenoh-plugin-ros2dds's request-header attachment: `rqh`, the 16 bytes it cut from the
+/// DDS request after the CDR header, and an endianness byte.
+const BRIDGE_REQUEST_HEADER_KEY: &[u8] = b"rqh";
+
+/// The request as the DDS client wrote it, from what zenoh-bridge-ros2dds forwards.
+///
+/// The bridge takes bytes 4..20 of every DDS request for rmw_cyclonedds's in-payload
+/// request header and forwards the rest, with those 16 bytes in its attachment. An
+/// rmw_cyclonedds client has that header, so the payload is the request. An
+/// rmw_fastrtps client has none (FastDDS carries the request id out of band), so the
+/// bridge has cut the first 16 bytes of the request itself (the goal id here). The
+/// payload is used as it is when it decodes as `what`'s request; else, when the bridge's
+/// attachment is there, the 16 bytes are put back, and that is used if it decodes.
+fn bridge_request(stats: &FrontStats, what: &str, payload: &[u8], attachment: Option<&zenoh::bytes::ZBytes>, limit: usize) -> Vec<u8> {
+    let decodes = |bytes: &[u8]| match what {
+        "send_goal" => cdr::decode::<cdr::SendGoalRequest>(bytes, limit).is_ok(),
+        "get_result" => cdr::decode::<cdr::GetResultRequest>(bytes, limit).is_ok(),
+        _ => cdr::decode::<cdr::CancelGoalRequest>(bytes, limit).is_ok(),
+    };
+    if decodes(payload) || payload.len() < 4 {
+        return payload.to_vec();
+    }
+    let Some(att) = attachment.map(|a| a.to_bytes()) else { return payload.to_vec() };
+    let key = BRIDGE_REQUEST_HEADER_KEY.len();
+    if att.len() != key + 17 || &att[..key] != BRIDGE_REQUEST_HEADER_KEY {
+        return payload.to_vec();
+    }
+    let mut restored = Vec::with_capacity(payload.len() + 16);
+    restored.extend_from_slice(&payload[..4]);
+    restored.extend_from_slice(&att[key..key + 16]);
+    restored.extend_from_slice(&payload[4..]);
+    if !decodes(&restored) {
+        return payload.to_vec();
+    }
+    let n = stats.bridge_requests_restored.fetch_add(1, Ordering::Relaxed);
+    if n < 3 {
+        tracing::info!(kind = what, "a bridged request without rmw_cyclonedds's request header (an rmw_fastrtps client?): its first 16 bytes restored from the bridge's attachment");
+    }
+    restored
 }
 
 /// Replies to a service call with `msg`, echoing the client's sequence number and GID
@@ -198,5 +243,54 @@ pub(super) async fn publish_status(shared: &Shared) {
     let att = put_attachment(shared, &shared.status_seq, shared.status_gid);
     if let Err(e) = shared.status_pub.put(bytes).attachment(att).await {
         tracing::warn!(error = %e, "publishing the action status failed");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use zenoh::bytes::ZBytes;
+
+    fn send_goal_bytes() -> Vec<u8> {
+        let req = cdr::SendGoalRequest {
+            goal_id: cdr::Uuid { uuid: [7; 16] },
+            goal: cdr::ComputePathToPoseGoal { planner_id: "astar".into(), use_start: true, ..Default::default() },
+        };
+        cdr::encode(&req).unwrap()
+    }
+
+    fn rqh(header: &[u8]) -> ZBytes {
+        let mut a = b"rqh".to_vec();
+        a.extend_from_slice(header);
+        a.push(1);
+        ZBytes::from(a)
+    }
+
+    #[test]
+    fn bridged_requests_with_a_cyclonedds_header_pass_unchanged() {
+        let stats = FrontStats::default();
+        let full = send_goal_bytes();
+        // What the bridge forwards for an rmw_cyclonedds client: the request, its own header in the attachment.
+        let out = bridge_request(&stats, "send_goal", &full, Some(&rqh(&[9; 16])), 1 << 16);
+        assert_eq!(out, full);
+        assert_eq!(stats.bridge_requests_restored.load(Ordering::Relaxed), 0);
+    }
+
+    #[test]
+    fn bridged_requests_cut_by_16_bytes_are_restored() {
+        let stats = FrontStats::default();
+        let full = send_goal_bytes();
+        // An rmw_fastrtps client: the bridge cut bytes 4..20 (the goal id) into its attachment.
+        let cut: Vec<u8> = full[..4].iter().chain(&full[20..]).copied().collect();
+        let out = bridge_request(&stats, "send_goal", &cut, Some(&rqh(&full[4..20])), 1 << 16);
+        assert_eq!(out, full);
+        assert_eq!(stats.bridge_requests_restored.load(Ordering::Relaxed), 1);
+        // get_result: only the goal id, all of it cut.
+        let get = cdr::encode(&cdr::GetResultRequest { goal_id: cdr::Uuid { uuid: [3; 16] } }).unwrap();
+        assert_eq!(bridge_request(&stats, "get_result", &get[..4], Some(&rqh(&get[4..20])), 1 << 16), get);
+        // Without the bridge's attachment, or with garbage, nothing is invented.
+        assert_eq!(bridge_request(&stats, "send_goal", &cut, None, 1 << 16), cut);
+        assert_eq!(bridge_request(&stats, "send_goal", &cut, Some(&ZBytes::from(vec![1, 2, 3])), 1 << 16), cut);
+        assert_eq!(bridge_request(&stats, "send_goal", &[0, 1], Some(&rqh(&[0; 16])), 1 << 16), vec![0, 1]);
     }
 }

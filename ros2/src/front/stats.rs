@@ -21,6 +21,9 @@ pub struct FrontStats {
     pub refused_attachment: AtomicU64,
     /// Goals not accepted: too many in flight, or the id is in use.
     pub refused_busy: AtomicU64,
+    /// Bridged requests whose first 16 bytes zenoh-bridge-ros2dds had cut (a DDS client
+    /// without rmw_cyclonedds's request header) and the front put back.
+    pub bridge_requests_restored: AtomicU64,
 }
 
 impl FrontStats {
