@@ -51,6 +51,13 @@ fn config_from_env() -> Result<Config, String> {
     set(&mut c, "mode", serde_json::json!(mode))?;
     set(&mut c, "connect/endpoints", serde_json::json!(endpoints))?;
     set(&mut c, "listen/endpoints", serde_json::json!([]))?;
+    // The test starts the bridge before the service: retry the connection often
+    // (zenoh's default waits 1 s, then 2, then 4).
+    set(
+        &mut c,
+        "connect/retry",
+        serde_json::json!({ "period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5 }),
+    )?;
     set(&mut c, "scouting/multicast/enabled", serde_json::json!(false))?;
     // The plugin's TRANSIENT_LOCAL routes use publication caches, which need timestamps.
     set(&mut c, "timestamping/enabled", serde_json::json!(true))?;

@@ -12,6 +12,8 @@
 #   NOMOPP_BRIDGE_TEST_ROS2     the service's --ros2 mode (default bridge; anything else
 #                               must make the test fail: it checks the naming)
 #   NOMOPP_BRIDGE_TEST_TIMEOUT  each wait of the ROS node, seconds (default 30)
+#   NOMOPP_BRIDGE_TEST_KEEP     keep the work dir (logs of bridge, node, service) in /tmp
+#   NOMOPP_BRIDGE_LOG           the bridge's RUST_LOG (default warn)
 # Everything stays on loopback: zenoh on 127.0.0.1 with multicast scouting off, FastDDS
 # with an XML profile allowing only 127.0.0.1 and no multicast, CycloneDDS (the bridge)
 # on `lo` without multicast, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, and a ROS_DOMAIN_ID
@@ -33,7 +35,7 @@ cleanup() {
     for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
     for p in "${pids[@]}"; do wait "$p" 2>/dev/null || true; done
     [ -n "${NOMOPP_ROS2_DDS_VENV:-}" ] || rm -rf "$venv"
-    rm -rf "$work"
+    [ -n "${NOMOPP_BRIDGE_TEST_KEEP:-}" ] || rm -rf "$work"
 }
 trap cleanup EXIT
 trap 'exit 130' INT TERM
