@@ -19,6 +19,10 @@
 //!   publishers and the action's services, so `ros2 node list`, `ros2 topic list` and
 //!   `ros2 action list` on rmw_zenoh see it.
 //!
+//! With [`Naming::Bridge`] the same front uses zenoh-bridge-ros2dds's plain keys, needs and
+//! sends no attachment and declares no token (the bridge activates its routes on zenoh
+//! matching); see docs/ros2.md, "Bridge mode".
+//!
 //! Everything that arrives is bounded (bytes per payload, goals in flight, goals kept,
 //! result waiters); every refusal is counted in [`FrontStats`] and logged at `warn`
 //! (the first ten of each kind, then every hundredth).
