@@ -14,6 +14,12 @@
 #   NOMOPP_BRIDGE_TEST_TIMEOUT  each wait of the ROS node, seconds (default 30)
 #   NOMOPP_BRIDGE_TEST_KEEP     keep the work dir (logs of bridge, node, service) in /tmp
 #   NOMOPP_BRIDGE_LOG           the bridge's RUST_LOG (default warn)
+#   NOMOPP_BRIDGE_TEST_RMW      the node's rmw: rmw_fastrtps_cpp (default, the wheels') or
+#                               rmw_cyclonedds_cpp (what the bridge carries actions for;
+#                               not on PyPI: NOMOPP_RMW_CYCLONEDDS_LIB names a built
+#                               librmw_cyclonedds_cpp.so, or NOMOPP_RMW_CYCLONEDDS_SRC a
+#                               checkout of ros2/rmw_cyclonedds (jazzy) to build into the
+#                               venv, with apt's cyclonedds-dev and liblttng-ust-dev)
 # Everything stays on loopback: zenoh on 127.0.0.1 with multicast scouting off, FastDDS
 # with an XML profile allowing only 127.0.0.1 and no multicast, CycloneDDS (the bridge)
 # on `lo` without multicast, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, and a ROS_DOMAIN_ID
@@ -61,7 +67,7 @@ if [ ! -f "$venv/share/nav2_msgs/action/ComputePathToPose.json" ]; then
     # The wheels' cmake files name the prefix they were built in; point them at the venv.
     pyinc=$("$py" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
     grep -rlZ /opt/python/cp311-cp311 "$venv/share" "$venv/lib/cmake" 2>/dev/null \
-        | xargs -0 -r sed -i "s#/opt/python/cp311-cp311/include/python3.11#$pyinc#g; s#/opt/python/cp311-cp311#$venv#g"
+        | xargs -0 -r sed -i "s#/opt/python/cp311-cp311/include/python3.11#$pyinc#g; s#/opt/python/cp311-cp311#$venv#g" || true
     mkdir -p "$work/nav2_msgs-build"
     (
         cd "$work/nav2_msgs-build"
@@ -101,7 +107,7 @@ echo "time bridge build: $(since "$t") s"
 # --- 4. loopback-only DDS, a domain of our own -----------------------------------------
 domain=$(( $(od -An -N2 -tu2 /dev/urandom) % 200 + 1 ))
 export ROS_DOMAIN_ID=$domain ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DISTRO=jazzy
-export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
+export RMW_IMPLEMENTATION=${NOMOPP_BRIDGE_TEST_RMW:-rmw_fastrtps_cpp}
 export FASTRTPS_DEFAULT_PROFILES_FILE=$here/fastdds_loopback.xml FASTDDS_DEFAULT_PROFILES_FILE=$here/fastdds_loopback.xml
 export CYCLONEDDS_URI=file://$here/cyclonedds_loopback.xml
 export AMENT_PREFIX_PATH=$venv
@@ -127,7 +133,35 @@ wait_for "$work/bridge.log" 'nomopp-ros2dds-bridge: started' 30 "$bridge_pid" \
     || { echo "FAIL bridge did not start"; cat "$work/bridge.log"; exit 1; }
 echo "time bridge start: $(since "$t_run") s"
 
-(cd "$here" && exec "$py" -u rclpy_node.py --timeout "$wait_s") >"$work/node.log" 2>&1 &
+node_env=()
+if [ "$RMW_IMPLEMENTATION" = rmw_cyclonedds_cpp ]; then
+    # The wheels' rcl links rmw_fastrtps_cpp directly (through an RPATH); an
+    # rmw_cyclonedds_cpp built against the venv (NOMOPP_RMW_CYCLONEDDS_LIB, see
+    # docs/ros2.md) is preloaded so that its rmw_* symbols win.
+    lib=${NOMOPP_RMW_CYCLONEDDS_LIB:-$venv/lib/librmw_cyclonedds_cpp.so}
+    if [ ! -f "$lib" ] && [ -n "${NOMOPP_RMW_CYCLONEDDS_SRC:-}" ]; then
+        # rmw_cyclonedds_cpp (ros2/rmw_cyclonedds, jazzy branch) against the venv's rmw and
+        # Debian's cyclonedds-dev; needs liblttng-ust-dev and ros-jazzy-tracetools.
+        t=$(date +%s.%N)
+        "$venv/bin/pip" install -q --disable-pip-version-check ros-jazzy-tracetools
+        pyinc=$("$py" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
+        grep -rlZ /opt/python/cp311-cp311 "$venv/share" "$venv/lib/cmake" 2>/dev/null \
+            | xargs -0 -r sed -i "s#/opt/python/cp311-cp311/include/python3.11#$pyinc#g; s#/opt/python/cp311-cp311#$venv#g" || true
+        mkdir -p "$work/rmw_cyclonedds-build"
+        (
+            cd "$work/rmw_cyclonedds-build"
+            export PATH="$venv/bin:$PATH" CMAKE_PREFIX_PATH="$venv"
+            nice -n 19 cmake "$NOMOPP_RMW_CYCLONEDDS_SRC/rmw_cyclonedds_cpp" -DCMAKE_INSTALL_PREFIX="$venv" \
+                -DPython3_EXECUTABLE="$py" -DBUILD_TESTING=OFF -DCMAKE_BUILD_TYPE=Release >cmake.log 2>&1 \
+                && nice -n 19 make -j2 >make.log 2>&1 && make install >install.log 2>&1
+        ) || { echo "FAIL building rmw_cyclonedds_cpp"; tail -n 20 "$work"/rmw_cyclonedds-build/*.log; exit 1; }
+        echo "time rmw_cyclonedds_cpp build: $(since "$t") s"
+    fi
+    [ -f "$lib" ] || { echo "FAIL no rmw_cyclonedds_cpp library at $lib (set NOMOPP_RMW_CYCLONEDDS_SRC)"; exit 1; }
+    libs=$venv/lib$(for d in "$venv"/lib/python3.11/site-packages/*.libs; do printf ':%s' "$d"; done)
+    node_env=(env "LD_LIBRARY_PATH=$libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" "LD_PRELOAD=$lib")
+fi
+(cd "$here" && exec "${node_env[@]}" "$py" -u rclpy_node.py --timeout "$wait_s") >"$work/node.log" 2>&1 &
 pids+=($!)
 node_pid=$!
 t=$(date +%s.%N)
