@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""A real ROS 2 node (rclpy on FastDDS) against nomopp's front behind zenoh-bridge-ros2dds.
+"""A real ROS 2 node (rclpy on FastDDS, or rmw_cyclonedds_cpp) against nomopp's front
+behind zenoh-bridge-ros2dds.
 
 run.sh starts it after the bridge and before `planner-service serve --ros2 bridge`:
 1. publishes a nav_msgs/OccupancyGrid on `/map`, reliable + TRANSIENT_LOCAL, keep last 1
@@ -13,6 +14,11 @@ run.sh starts it after the bridge and before `planner-service serve --ros2 bridg
    poses near start and goal, every pose in a free cell, the gap above the wall used), a
    goal in the wall (GOAL_OCCUPIED 206), an unknown planner_id (INVALID_PLANNER 201),
    use_start false (TF_ERROR 202); and checks `/plan` carried the free-space path.
+The bridge cannot deliver the action's replies to an rmw_fastrtps client (docs/ros2.md,
+"Bridge mode"): when the first goal's reply does not come, the node says so (`xfail`),
+checks `/plan`, only sends the refused goals and prints `REPLIES no`, and run.sh checks
+their codes in the front's log. With rmw_cyclonedds_cpp the replies come and every check
+is made on the results.
 One line per check (`ok   ...` / `FAIL ...`); exit status 0 only when all passed.
 Every wait has a timeout; none is a fixed sleep.
 """
