@@ -99,6 +99,7 @@ class Peer:
         self.timeout = timeout
         self.client = ActionClient(node, ComputePathToPose, 'compute_path_to_pose')
         self.pending = []
+        self.last_handle = None
 
     def spin_until(self, future, timeout=None):
         rclpy.spin_until_future_complete(self.node, future, timeout_sec=timeout or self.timeout)
@@ -122,6 +123,7 @@ class Peer:
         handle = self.spin_until(self.client.send_goal_async(self.goal(goal_pose, start_pose, planner_id, use_start)), timeout)
         if handle is None:
             return None
+        self.last_handle = handle
         if not handle.accepted:
             return (False, None, None)
         res = self.spin_until(handle.get_result_async())
@@ -189,6 +191,11 @@ def main():
                    f'{result and result.error_msg!r}) after {tries} tries (map published before the planner started)')
         if ok:
             check_path(result.path, grid, 'result path')
+            # cancel_goal on the finished goal: ERROR_GOAL_TERMINATED, as rcl_action answers.
+            cancel = peer.spin_until(peer.last_handle.cancel_goal_async())
+            check(cancel is not None and cancel.return_code == 3,
+                  f'cancel_goal of the finished goal: ERROR_GOAL_TERMINATED (3) '
+                  f'(got {None if cancel is None else cancel.return_code})')
     else:
         # zenoh-bridge-ros2dds 1.10.2 writes every service reply with rmw_cyclonedds's
         # 16-byte request header in the payload and no related sample identity; an
