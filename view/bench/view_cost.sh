@@ -33,6 +33,8 @@ one() { # $1: with view (0/1)
     port=$(free_port)
     "$bin/planner-service" router --no-multicast-scouting -l "tcp/127.0.0.1:$port" >"$work/router.log" 2>&1 &
     router=$!; pids+=("$router")
+    # A client-mode planner that finds no router at start exits: wait for the port first.
+    for _ in $(seq 100); do (exec 3<>"/dev/tcp/127.0.0.1/$port") 2>/dev/null && break; sleep 0.1; done
     "$bin/planner-service" serve -m client --no-multicast-scouting -e "tcp/127.0.0.1:$port" --instance bench >"$work/planner.log" 2>&1 &
     planner=$!; pids+=("$planner")
     # Up once its liveliness token is seen (the port may not be open at the first tries).
