@@ -166,8 +166,8 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
 /// latest state stands (radius from their tracked plan's request, else the default) and
 /// the obstacles that stand, each grown by [`blockers::MARGIN_M`]. A disc the robot's goal
 /// disc touches is left out; so is one its start disc touches, except a robot it yields
-/// to and stands nose to nose with, whose disc is kept with the start disc carved out of
-/// it (the second value, when one is): `planning::grid::blockers`.
+/// to, whose disc is kept with the start disc carved out of it (the second value, when one
+/// is): `planning::grid::blockers`.
 fn standing_discs(world: &World, map_id: &str, robot_id: &str, problem: &Problem) -> (Vec<StandingDisc>, Option<StandingDisc>) {
     let (start, goal, r) = (problem.start, problem.goal, problem.robot.radius_m);
     let mut carve = false;
@@ -180,7 +180,7 @@ fn standing_discs(world: &World, map_id: &str, robot_id: &str, problem: &Problem
             let disc = StandingDisc { x: s.pose.x, y: s.pose.y, radius: radius + blockers::MARGIN_M };
             if !disc.touches(start.x, start.y, r) {
                 Some(disc)
-            } else if yields_to(robot_id, &id) && blockers::nose_to_nose((start.x, start.y, start.theta), (s.pose.x, s.pose.y, s.pose.theta)) {
+            } else if yields_to(robot_id, &id) {
                 carve = true;
                 Some(disc)
             } else {

@@ -26,11 +26,7 @@ async fn put(h: &Harness, key: String, body: Vec<u8>) {
 }
 
 async fn robot_at(h: &Harness, robot: &str, x: f64, y: f64, speed: f64) {
-    robot_posed(h, robot, (x, y, 0.0), speed).await;
-}
-
-async fn robot_posed(h: &Harness, robot: &str, (x, y, theta): (f64, f64, f64), speed: f64) {
-    let s = RobotState { map_id: "aisle".into(), pose: Pose { x, y, theta }, speed, stamp: 1.0, plan_id: None, session: None };
+    let s = RobotState { map_id: "aisle".into(), pose: Pose { x, y, theta: 0.0 }, speed, stamp: 1.0, plan_id: None, session: None };
     put(h, keys::robot_state(h.prefix(), robot), serde_json::to_vec(&s).unwrap()).await;
 }
 
@@ -89,8 +85,7 @@ async fn a_plan_goes_around_what_stands_and_through_what_moves() {
 /// Two robots nose to nose in the one-lane aisle, both asking to be planned around what
 /// stands: the one that yields (the greater id) is planned away from the other, clear of it
 /// all along; the one with priority is planned on through (the tracker holds it until the
-/// way is clear). Re-planned through each other, both would drive back into the other. One
-/// behind the other is not nose to nose.
+/// way is clear). Re-planned through each other, both would drive back into the other.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn of_two_robots_nose_to_nose_the_one_that_yields_is_planned_away() {
     let h = Harness::start(settings("avoid-standing-priority")).await;
@@ -99,8 +94,8 @@ async fn of_two_robots_nose_to_nose_the_one_that_yields_is_planned_away() {
     // r0 (priority) faces -x at x = 15.0, r9 (yields to r0) faces +x 0.65 m behind it:
     // their discs (0.3 m each, grown by the 0.1 m margin) touch each other's start.
     let (r0, r9) = ((15.0, 0.6, std::f64::consts::PI), (14.35, 0.6, 0.0));
-    robot_posed(&h, "r0", r0, 0.0).await;
-    robot_posed(&h, "r9", r9, 0.0).await;
+    robot_at(&h, "r0", r0.0, r0.1, 0.0).await;
+    robot_at(&h, "r9", r9.0, r9.1, 0.0).await;
     h.settle("both states held", |w| w.robot_state("r0").is_some() && w.robot_state("r9").is_some()).await;
     let ask = |start: (f64, f64, f64), goal: (f64, f64, f64)| {
         let mut body = request("aisle", "hybrid_astar", start, goal);
@@ -123,12 +118,5 @@ async fn of_two_robots_nose_to_nose_the_one_that_yields_is_planned_away() {
     let on = h.plan("r0", &ask(r0, (S.0, S.1, std::f64::consts::PI))).await.expect("a plan on for r0");
     assert!(closest(&on, r9.0, r9.1) < 0.1, "r0 is planned on through the aisle");
     assert!(on.path.iter().all(|q| q.y < 1.2), "r0 stays in the aisle");
-
-    // One behind the other, both facing +x (a queue, a merge): not nose to nose, so r9 is
-    // planned as before, on through r0, and held by the tracker until the way is clear.
-    robot_posed(&h, "r0", (r0.0, r0.1, 0.0), 0.0).await;
-    h.settle("r0 turned", |w| w.robot_state("r0").is_some_and(|s| s.pose.theta == 0.0)).await;
-    let queued = h.plan("r9", &ask(r9, G)).await.expect("a plan for r9 behind r0");
-    assert!(closest(&queued, r0.0, r0.1) < 0.1, "r9 behind r0 is planned on down the aisle");
     h.stop().await.unwrap();
 }

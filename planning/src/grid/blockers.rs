@@ -9,16 +9,12 @@
 //! longer in its way. A disc that covers the request's goal is left out (one parked on the
 //! goal is waited for, not planned around). A disc that touches the start is left out too
 //! (a robot cannot plan out of a disc it stands in), except the disc of a robot the
-//! planning robot yields to and stands [`nose_to_nose`] with: that one is kept, and only
-//! the cells within the robot's own disc at its start stay as the map has them
-//! (`keep_free` of [`with_standing`]), so the robot can leave its start but not drive on
-//! into the other. Of two robots stopped nose to nose, the one that yields is planned away
-//! from the other (backing out, with reverse allowed), while the one with priority is
-//! planned on and held by the tracker until the way is clear. Both re-planned through each
-//! other is what made them creep together. Two robots side by side or one behind the other
-//! (where two lanes merge) are not nose to nose: there the one that yields is planned as
-//! before and held, because sending it off while the one with priority drives on, close
-//! beside it, made them touch.
+//! planning robot yields to: that one is kept, and only the cells within the robot's own
+//! disc at its start stay as the map has them (`keep_free` of [`with_standing`]), so the
+//! robot can leave its start but not drive on into the other. Of two robots stopped nose
+//! to nose, the one that yields is planned away from the other (backing out, with reverse
+//! allowed), while the one with priority is planned on and held by the tracker until the
+//! way is clear. Both re-planned through each other is what made them creep together.
 use super::OccupancyGrid;
 
 /// Value written into a cell a standing disc covers (blocked for every request).
@@ -46,15 +42,6 @@ impl StandingDisc {
     pub fn touches(&self, x: f64, y: f64, r: f64) -> bool {
         (self.x - x).hypot(self.y - y) < self.radius + r
     }
-}
-
-/// Whether two robots at poses `a` and `b` (x, y, heading) stand nose to nose: each has the
-/// other ahead of it (in the half-plane its heading points into).
-pub fn nose_to_nose(a: (f64, f64, f64), b: (f64, f64, f64)) -> bool {
-    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-    let ahead_of_a = dx * a.2.cos() + dy * a.2.sin() > 0.0;
-    let ahead_of_b = -dx * b.2.cos() - dy * b.2.sin() > 0.0;
-    ahead_of_a && ahead_of_b
 }
 
 /// A copy of `grid` with every cell whose square meets one of `discs` blocked, except the
@@ -96,24 +83,6 @@ pub fn with_standing(grid: &OccupancyGrid, discs: &[StandingDisc], keep_free: Op
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn nose_to_nose_is_two_robots_each_facing_the_other() {
-        use std::f64::consts::{FRAC_PI_2, PI};
-        // Head-on in an aisle.
-        assert!(nose_to_nose((0.0, 0.0, 0.0), (0.65, 0.0, PI)));
-        // Slightly off the line and angled: still facing each other.
-        assert!(nose_to_nose((0.0, 0.0, 0.3), (0.6, 0.2, PI - 0.4)));
-        // One behind the other, same way (a merge, a queue).
-        assert!(!nose_to_nose((0.0, 0.0, 0.0), (0.6, 0.1, 0.0)));
-        assert!(!nose_to_nose((0.6, 0.1, 0.0), (0.0, 0.0, 0.0)));
-        // Back to back.
-        assert!(!nose_to_nose((0.0, 0.0, PI), (0.65, 0.0, 0.0)));
-        // Side by side, both facing +x.
-        assert!(!nose_to_nose((0.0, 0.0, 0.0), (0.0, 0.6, 0.0)));
-        // Crossing at right angles, one in front of the other's nose only.
-        assert!(!nose_to_nose((0.0, 0.0, 0.0), (0.6, 0.0, FRAC_PI_2)));
-    }
 
     #[test]
     fn the_start_disc_kept_free_leaves_the_rest_of_a_disc_blocked() {
