@@ -371,6 +371,7 @@ async fn a_plan_in_flight_keeps_the_map_version_it_started_with() {
     let mut s = settings("replace");
     s.workers = 1;
     s.queue_depth = 1;
+    s.max_time_limit_s = 8.0;
     let h = Harness::start(s).await;
     h.put_map("sealed", &sealed_map()).await;
     let v1_map = open_map(60, 20, 0.5);
@@ -381,9 +382,10 @@ async fn a_plan_in_flight_keeps_the_map_version_it_started_with() {
     // the sealed corner: it never finds a path and tries a Dubins shot of up to 100 m at the
     // goal from each of up to 50 000 nodes, so it runs into its time limit. (Grid A* was used
     // before: jump point search crosses the open map so fast that, on a loaded machine, it
-    // could end before the probe below saw the queue full.)
+    // could end before the probe below saw the queue full.) Its 8 s leave room for the
+    // probes and the map swap on a machine loaded by other work (3 s did not, once).
     let mut slow = request("sealed", "rrt", (1.0, 1.0, 0.0), (97.5, 97.5, 0.0));
-    slow["time_limit_s"] = json!(3.0);
+    slow["time_limit_s"] = json!(8.0);
     let blocker = send_plan(&h.client, h.prefix(), "blocker", serde_json::to_vec(&slow).unwrap()).await;
     let queued = send_plan(&h.client, h.prefix(), "ra", serde_json::to_vec(&request("m", "astar", st, go)).unwrap()).await;
     let blocker = tokio::spawn(blocker.reply());
