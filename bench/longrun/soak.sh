@@ -7,14 +7,15 @@
 #   - a one-robot `complex-maze` run after run (robot renamed `churn1`): its obstacles are
 #     put while the run lasts and deleted when it ends, so obstacles come and go all along.
 # Every 30 s it samples the service's resident memory (VmRSS) and thread count from
-# /proc/PID/status; every 60 s the Replan latency p99 from `planner-service status --json`
-# (field replan_latency_ms.p99). It writes a CSV and prints the growth after warm-up
+# /proc/PID/status and the allocator's heap in use and free from `planner-service status
+# --json` (field memory); every 60 s the Replan latency p99 (field replan_latency_ms.p99). It writes a CSV and prints the growth after warm-up
 # (SOAK_WARMUP_MIN, default 2 min): first and last sample after warm-up, their difference,
 # the maximum, and a least-squares slope in MB per hour.
 #
 # Env: SOAK_MINUTES, SOAK_WARMUP_MIN, SOAK_OUT (folder, default bench/longrun/out),
 # SOAK_PORT (default a free one), SOAK_NO_BUILD=1 (use the binaries already built),
-# CARGO_TARGET_DIR (where the release binaries are). Only loopback traffic; every loop is
+# CARGO_TARGET_DIR (where the release binaries are), SOAK_SERVE_ARGS (more `serve` flags,
+# e.g. "--malloc-trim-s 0" to soak without heap trims). Only loopback traffic; every loop is
 # bounded by the deadline and everything started is stopped at the end.
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
@@ -44,7 +45,8 @@ cleanup() {
 }
 trap cleanup EXIT
 
-"$PS" serve -l "$EP" --no-multicast-scouting --prefix "$PREFIX" --instance soak >"$LOG" 2>&1 &
+# shellcheck disable=SC2086 # SOAK_SERVE_ARGS is a list of flags
+"$PS" serve -l "$EP" --no-multicast-scouting --prefix "$PREFIX" --instance soak ${SOAK_SERVE_ARGS:-} >"$LOG" 2>&1 &
 SERVE=$!
 for _ in $(seq 1 100); do
   "$PS" health "${ZEN[@]}" --timeout-s 1 >/dev/null 2>&1 && break
@@ -68,17 +70,24 @@ sim_loop() { # scenario, seed base, label
 sim_loop fleet 1 fleet & pids+=($!)
 sim_loop "$OUT/churn-$STAMP.json" 1000 churn & pids+=($!)
 
-echo "t_s,rss_kb,threads,replan_p99_ms" >"$CSV"
+echo "t_s,rss_kb,threads,replan_p99_ms,heap_in_use_kb,heap_free_kb" >"$CSV"
 n=0
 while [ "$(date +%s)" -lt "$END" ]; do
   t=$(( $(date +%s) - START ))
   rss=$(awk '/^VmRSS:/ {print $2}' /proc/$SERVE/status)
   thr=$(awk '/^Threads:/ {print $2}' /proc/$SERVE/status)
-  p99=""
-  if [ $((n % 2)) -eq 0 ]; then
-    p99=$("$PS" status "${ZEN[@]}" --timeout-s 5 --json 2>/dev/null | python3 -c 'import json,sys; print(json.loads(sys.stdin.readline())["replan_latency_ms"]["p99"])' 2>/dev/null || true)
-  fi
-  echo "$t,$rss,$thr,$p99" | tee -a "$CSV"
+  # The status: Replan p99 (kept for every other sample, one a minute) and the allocator's
+  # heap in use and free (a leak grows the first, memory kept after a burst the second).
+  read -r p99 heap_use heap_free < <("$PS" status "${ZEN[@]}" --timeout-s 5 --json 2>/dev/null | python3 -c '
+import json, sys
+s = json.loads(sys.stdin.readline())
+m = s.get("memory") or {}
+kb = lambda k: str(m[k] // 1024) if k in m else "-"
+print(s["replan_latency_ms"]["p99"], kb("heap_in_use_bytes"), kb("heap_free_bytes"))' 2>/dev/null || echo "- - -")
+  [ $((n % 2)) -eq 0 ] && [ "$p99" != "-" ] || p99=""
+  [ "$heap_use" != "-" ] || heap_use=""
+  [ "$heap_free" != "-" ] || heap_free=""
+  echo "$t,$rss,$thr,$p99,$heap_use,$heap_free" | tee -a "$CSV"
   n=$((n + 1))
   sleep $(( START + n * 30 - $(date +%s) > 0 ? START + n * 30 - $(date +%s) : 0 ))
 done
@@ -106,6 +115,10 @@ print(f"RSS MB: first {m[0]:.1f}, last {m[-1]:.1f}, growth {m[-1]-m[0]:+.1f}, ma
 print(f"threads: first {th[0]}, last {th[-1]}, max {max(th)}")
 if p99:
     print(f"Replan p99 ms per minute: first {p99[0]:.1f}, last {p99[-1]:.1f}, max {max(p99):.1f}")
+use = [int(r["heap_in_use_kb"]) / 1024 for r in after if r.get("heap_in_use_kb")]
+free = [int(r["heap_free_kb"]) / 1024 for r in after if r.get("heap_free_kb")]
+if use and free:
+    print(f"heap in use MB: first {use[0]:.1f}, last {use[-1]:.1f}, max {max(use):.1f}; free MB: first {free[0]:.1f}, last {free[-1]:.1f}, max {max(free):.1f}")
 PY
 fleet_runs=$(grep -c "^scenario fleet" "$OUT/sim-fleet-$STAMP.log" || true)
 churn_runs=$(grep -c "^scenario complex-maze" "$OUT/sim-churn-$STAMP.log" || true)

@@ -7,11 +7,9 @@
 //! - [`router`]: `router`, a plain zenoh router (`nomopp_service::router`).
 //! - [`health`]: `health`, the probe behind container healthchecks (`nomopp_service::health`).
 //! - [`status`]: `status`, what the planners under a prefix hold and did, for a person or a script.
-//! - [`memory`]: the malloc arena limit `serve` sets at start-up.
 #![deny(missing_docs)]
 
 pub mod health;
-pub mod memory;
 pub mod plan;
 pub mod router;
 pub mod serve;

@@ -149,8 +149,8 @@ fn run(command: Command) -> Result<ExitCode, Failure> {
         Command::Serve(args) => {
             // Logging from RUST_LOG (default: info for nomopp, warn for zenoh).
             init_logging("info,zenoh=warn");
-            // Before the runtime starts its threads (see planner_service::memory).
-            if planner_service::memory::limit_arenas(args.malloc_arenas) {
+            // Before the runtime starts its threads (see nomopp_service::memory).
+            if nomopp_service::memory::limit_arenas(args.malloc_arenas) {
                 tracing::info!(arenas = args.malloc_arenas, "malloc arenas limited");
             }
             let config = args.zenoh.to_config().map_err(|e| Failure::Usage(e.to_string()))?;

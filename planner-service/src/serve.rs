@@ -63,8 +63,12 @@ pub struct ServeArgs {
     /// glibc malloc arenas the process may use (0: glibc's default of 8 per core). Few
     /// arenas keep resident memory from growing as planning threads come and go; an
     /// explicit MALLOC_ARENA_MAX in the environment wins.
-    #[arg(long, env = "NOMOPP_MALLOC_ARENAS", default_value_t = crate::memory::DEFAULT_ARENAS)]
+    #[arg(long, env = "NOMOPP_MALLOC_ARENAS", default_value_t = nomopp_service::memory::DEFAULT_ARENAS)]
     pub malloc_arenas: u32,
+    /// Seconds between heap trims, which give the allocator's free pages back to the system
+    /// after a burst (0: never).
+    #[arg(long, env = "NOMOPP_MALLOC_TRIM_S", default_value_t = nomopp_service::memory::DEFAULT_TRIM_PERIOD.as_secs_f64())]
+    pub malloc_trim_s: f64,
     /// On shutdown, seconds plans in flight may run on before they are cancelled.
     #[arg(long, env = "NOMOPP_SHUTDOWN_GRACE_S", default_value_t = Settings::default().shutdown_grace.as_secs_f64())]
     pub shutdown_grace_s: f64,
@@ -205,6 +209,10 @@ impl ServeArgs {
                 session_rewind_s: non_negative("--session-rewind-s", self.session_rewind_s)?,
                 robot_timeout: secs("--robot-timeout-s", positive("--robot-timeout-s", self.robot_timeout_s)?)?,
                 obstacle_ttl: secs("--obstacle-ttl-s", positive("--obstacle-ttl-s", self.obstacle_ttl_s)?)?,
+            },
+            malloc_trim_period: match non_negative("--malloc-trim-s", self.malloc_trim_s)? {
+                t if t > 0.0 => Some(secs("--malloc-trim-s", t)?),
+                _ => None,
             },
         };
         s.check()?;

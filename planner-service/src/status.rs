@@ -155,13 +155,25 @@ pub fn render(s: &Status) -> String {
         "  replans: {}; update to Replan over the latest {}: p50 {:.2} ms, p90 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
         s.replans, l.samples, l.p50, l.p90, l.p99, l.max
     );
+    if let Some(m) = &s.memory {
+        let mb = |b: u64| b as f64 / (1u64 << 20) as f64;
+        let _ = writeln!(
+            o,
+            "  memory: {:.1} MB resident; heap {:.1} MB in use, {:.1} MB free, {:.1} MB mapped; {} trims",
+            mb(m.resident_bytes),
+            mb(m.heap_in_use_bytes),
+            mb(m.heap_free_bytes),
+            mb(m.mmapped_bytes),
+            m.trims
+        );
+    }
     o
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nomopp_proto::status::{LatencyMs, ObstacleCounts, PlanCounts, RobotStatus};
+    use nomopp_proto::status::{LatencyMs, MemoryStatus, ObstacleCounts, PlanCounts, RobotStatus};
 
     #[test]
     fn a_status_reads_for_a_person() {
@@ -191,6 +203,7 @@ mod tests {
             plans: PlanCounts { queued: 0, running: 1, answered: 9, failed: [("no_path".to_string(), 2)].into_iter().collect() },
             replans: 4,
             replan_latency_ms: LatencyMs { samples: 4, p50: 1.0, p90: 2.0, p99: 3.0, max: 3.0 },
+            memory: Some(MemoryStatus { resident_bytes: 31 << 20, heap_in_use_bytes: 12 << 20, heap_free_bytes: 3 << 20, mmapped_bytes: 4 << 20, trims: 7 }),
         };
         let text = render(&s);
         assert!(text.contains("up 1 h 02 min 03 s"), "{text}");
@@ -198,6 +211,7 @@ mod tests {
         assert!(text.contains("p1-4") && text.contains("7.2"), "{text}");
         assert!(text.contains("refused: stale 3\n"), "{text}");
         assert!(text.contains("failed: no_path 2"), "{text}");
+        assert!(text.contains("memory: 31.0 MB resident; heap 12.0 MB in use, 3.0 MB free"), "{text}");
     }
 
     #[test]

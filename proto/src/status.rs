@@ -128,4 +128,23 @@ pub struct Status {
     pub replans: u64,
     /// Update-to-Replan latency over the latest Replans (up to 4096).
     pub replan_latency_ms: LatencyMs,
+    /// The process's memory (absent where the allocator cannot be asked).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub memory: Option<MemoryStatus>,
+}
+
+/// The process's memory as the system and the allocator count it: a heap in use that grows
+/// is a leak; a free heap that grows is memory kept from a burst (trims give it back).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MemoryStatus {
+    /// Resident set size.
+    pub resident_bytes: u64,
+    /// Bytes handed out by malloc and not yet freed, every arena.
+    pub heap_in_use_bytes: u64,
+    /// Free bytes the allocator holds, every arena.
+    pub heap_free_bytes: u64,
+    /// Bytes in chunks malloc mapped on their own (large blocks).
+    pub mmapped_bytes: u64,
+    /// Heap trims since the process started.
+    pub trims: u64,
 }

@@ -20,6 +20,7 @@
 //! - [`shutdown`]: Ctrl-C / SIGTERM, the binary's stop signal.
 //! - [`router`]: a plain zenoh router for deployments (`planner-service router`).
 //! - [`health`]: the probe behind container healthchecks (`planner-service health`).
+//! - [`memory`]: the allocator: the arena limit, heap trims and the memory in the status.
 //!
 //! # Sharding
 //! With [`Settings::maps`] set (`--maps ID,...`), an instance subscribes only to those maps'
@@ -46,6 +47,7 @@
 #![deny(missing_docs)]
 
 pub mod health;
+pub mod memory;
 pub mod router;
 pub mod settings;
 pub mod shutdown;
@@ -195,7 +197,8 @@ async fn serve(
         .await
         .map_err(zerr("declare status queryable"))?;
     tasks.push(("status", tokio::spawn(status::status_task(status_q, world.clone(), settings.clone(), pool.gauge(), stop_rx.clone()))));
-    tasks.push(("sweeper", tokio::spawn(status::sweep_task(world.clone(), settings.sweep_period(), stop_rx))));
+    tasks.push(("sweeper", tokio::spawn(status::sweep_task(world.clone(), settings.sweep_period(), stop_rx.clone()))));
+    tasks.push(("heap trimmer", tokio::spawn(memory::trim_task(settings.malloc_trim_period, stop_rx))));
     let ctx = Arc::new(plan::PlanContext::new(world.clone(), settings.clone(), session.clone(), loader));
     tokio::pin!(shutdown);
     loop {

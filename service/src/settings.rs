@@ -45,6 +45,9 @@ pub struct Settings {
     /// Robot sessions, the robot timeout and the obstacle time to live
     /// ([`crate::world::Lifetimes`], documented defaults).
     pub lifetimes: crate::world::Lifetimes,
+    /// How often the heap's free pages are given back to the system
+    /// ([`crate::memory::trim_task`]); `None`, never.
+    pub malloc_trim_period: Option<Duration>,
 }
 
 /// The served-map set from `--maps` values: `None` when there is no id (every map; empty
@@ -103,6 +106,7 @@ impl Default for Settings {
             tracker_queue: 4096,
             maps: None,
             lifetimes: crate::world::Lifetimes::default(),
+            malloc_trim_period: Some(crate::memory::DEFAULT_TRIM_PERIOD),
         }
     }
 }

@@ -89,6 +89,7 @@ pub fn snapshot(world: &World, settings: &Settings, pool: &PoolGauge) -> Status 
             p99: latency.p99_ms,
             max: latency.max_ms,
         },
+        memory: crate::memory::usage(),
     }
 }
 
