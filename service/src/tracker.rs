@@ -9,11 +9,12 @@ use nomopp_planning::supervise::{Clock, SystemClock, Tracker, Trigger};
 use nomopp_proto::msg::Replan;
 use nomopp_proto::schedule::Schedule;
 use std::sync::Arc;
+use std::time::Duration;
 
 /// The sending side of a running tracker: subscribers hand it triggers without waiting.
 #[derive(Debug, Clone)]
 pub struct TrackerHandle {
-    tx: tokio::sync::mpsc::Sender<(Trigger, f64)>,
+    tx: crossbeam_channel::Sender<(Trigger, f64)>,
     clock: SystemClock,
     stats: Arc<ServiceStats>,
 }
@@ -25,9 +26,7 @@ impl TrackerHandle {
     pub fn notify(&self, trigger: Trigger) {
         if let Err(e) = self.tx.try_send((trigger, self.clock.now_s())) {
             self.stats.tracker.count_dropped();
-            let what = match e {
-                tokio::sync::mpsc::error::TrySendError::Full((t, _)) | tokio::sync::mpsc::error::TrySendError::Closed((t, _)) => t,
-            };
+            let (what, _) = e.into_inner();
             self.stats.refusals.refuse(Refusal::TrackerQueueFull, &format!("{what:?}"), "the tracker's queue is full");
         }
     }
@@ -54,7 +53,7 @@ pub fn spawn(
     mut publish_schedule: impl FnMut(Schedule) + Send + 'static,
 ) -> std::io::Result<(TrackerHandle, std::thread::JoinHandle<()>)> {
     let all = world.stats().clone();
-    let (tx, mut rx) = tokio::sync::mpsc::channel::<(Trigger, f64)>(queue.max(1));
+    let (tx, rx) = crossbeam_channel::bounded::<(Trigger, f64)>(queue.max(1));
     let clock = SystemClock::new();
     let handle = TrackerHandle { tx, clock, stats: all.clone() };
     let thread = std::thread::Builder::new().name("nomopp-tracker".into()).spawn(move || {
@@ -66,28 +65,26 @@ pub fn spawn(
         // no trigger follows (else the last change of a quiet fleet would never be seen).
         let mut schedule_due = false;
         loop {
+            // Block for the next trigger; with a schedule held back, only until the rate
+            // limit lets it out. (Polling here instead, 5 ms at a time, made every update
+            // of a busy fleet wait up to 5 ms before it was looked at.)
             let next = if schedule_due {
-                loop {
-                    match rx.try_recv() {
-                        Ok(t) => break Some(t),
-                        Err(tokio::sync::mpsc::error::TryRecvError::Disconnected) => break None,
-                        Err(tokio::sync::mpsc::error::TryRecvError::Empty) => {
-                            let wait_s = SUMMARY_EVERY_S - (clock.now_s() - scheduled_s);
-                            if wait_s <= 0.0 {
-                                scheduled_s = clock.now_s();
-                                for map_id in tracker.schedule().maps() {
-                                    publish_schedule(tracker.schedule_message(&map_id, &instance, MAX_PUBLISHED_KNOTS));
-                                }
-                                break rx.blocking_recv();
-                            }
-                            std::thread::sleep(std::time::Duration::from_secs_f64(wait_s.min(0.005)));
+                let wait = Duration::from_secs_f64((SUMMARY_EVERY_S - (clock.now_s() - scheduled_s)).clamp(0.0, SUMMARY_EVERY_S));
+                match rx.recv_timeout(wait) {
+                    Ok(t) => Ok(t),
+                    Err(crossbeam_channel::RecvTimeoutError::Disconnected) => break,
+                    Err(crossbeam_channel::RecvTimeoutError::Timeout) => {
+                        scheduled_s = clock.now_s();
+                        for map_id in tracker.schedule().maps() {
+                            publish_schedule(tracker.schedule_message(&map_id, &instance, MAX_PUBLISHED_KNOTS));
                         }
+                        rx.recv()
                     }
                 }
             } else {
-                rx.blocking_recv()
+                rx.recv()
             };
-            let Some(first) = next else { break };
+            let Ok(first) = next else { break };
             // Coalesce a burst: identical triggers queued behind each other are handled once.
             let mut batch = vec![first];
             while let Ok(t) = rx.try_recv() {
