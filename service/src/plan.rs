@@ -17,6 +17,7 @@ use super::world::{MapVersion, TrackedPlan, World};
 use nomopp_planning::collision::Env;
 use nomopp_planning::grid::blockers::{self, StandingDisc};
 use nomopp_planning::search::{planner_for_request, Budget, PlanOptions, Problem, RobotModel};
+use nomopp_planning::supervise::movers::yields_to;
 use nomopp_proto::msg::{PlanRequestExt, PlanResponse, PlanResponseExt, RobotParams};
 use nomopp_proto::{keys, validate, Error, ErrorCode};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -163,20 +164,40 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
 
 /// What `robot_id` plans around with `avoid_standing`: the other robots on `map_id` whose
 /// latest state stands (radius from their tracked plan's request, else the default) and
-/// the obstacles that stand, each grown by [`blockers::MARGIN_M`]; a disc the robot's
-/// start or goal disc touches is left out.
-fn standing_discs(world: &World, map_id: &str, robot_id: &str, problem: &Problem) -> Vec<StandingDisc> {
-    let robots = world.robot_states().into_iter().filter(|(id, s)| id != robot_id && s.map_id == map_id && s.speed.abs() < blockers::STANDING_SPEED_MPS).map(|(id, s)| {
-        let radius = world.tracked_plan(&id).map_or(RobotParams::DEFAULT_RADIUS_M, |p| p.robot.radius_m());
-        StandingDisc { x: s.pose.x, y: s.pose.y, radius: radius + blockers::MARGIN_M }
-    });
+/// the obstacles that stand, each grown by [`blockers::MARGIN_M`]. A disc the robot's goal
+/// disc touches is left out; so is one its start disc touches, except a robot it yields
+/// to, whose disc is kept with the start disc carved out of it (the second value, when one
+/// is): `planning::grid::blockers`. The third value names those robots: the plan backs away
+/// from them, and they are told so through its [`TrackedPlan::backs_off_from`].
+fn standing_discs(world: &World, map_id: &str, robot_id: &str, problem: &Problem) -> (Vec<StandingDisc>, Option<StandingDisc>, Vec<String>) {
+    let (start, goal, r) = (problem.start, problem.goal, problem.robot.radius_m);
+    let mut backs_off_from = Vec::new();
+    let robots: Vec<StandingDisc> = world
+        .robot_states()
+        .into_iter()
+        .filter(|(id, s)| id != robot_id && s.map_id == map_id && s.speed.abs() < blockers::STANDING_SPEED_MPS)
+        .filter_map(|(id, s)| {
+            let radius = world.tracked_plan(&id).map_or(RobotParams::DEFAULT_RADIUS_M, |p| p.robot.radius_m());
+            let disc = StandingDisc { x: s.pose.x, y: s.pose.y, radius: radius + blockers::MARGIN_M };
+            if !disc.touches(start.x, start.y, r) {
+                Some(disc)
+            } else if yields_to(robot_id, &id) {
+                backs_off_from.push(id);
+                Some(disc)
+            } else {
+                None
+            }
+        })
+        .collect();
     let obstacles = world
         .obstacles(map_id)
         .into_iter()
         .filter(|(_, o)| o.vx.hypot(o.vy) < blockers::STANDING_SPEED_MPS)
-        .map(|(_, o)| StandingDisc { x: o.x, y: o.y, radius: o.radius + blockers::MARGIN_M });
-    let r = problem.robot.radius_m;
-    robots.chain(obstacles).filter(|d| !d.touches(problem.start.x, problem.start.y, r) && !d.touches(problem.goal.x, problem.goal.y, r)).collect()
+        .map(|(_, o)| StandingDisc { x: o.x, y: o.y, radius: o.radius + blockers::MARGIN_M })
+        .filter(|d| !d.touches(start.x, start.y, r));
+    let discs = robots.into_iter().chain(obstacles).filter(|d| !d.touches(goal.x, goal.y, r)).collect();
+    let carve = (!backs_off_from.is_empty()).then_some(StandingDisc { x: start.x, y: start.y, radius: r });
+    (discs, carve, backs_off_from)
 }
 
 /// Plans one request; `Ok(None)` when it names a map this shard does not serve.
@@ -224,7 +245,8 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
     let cancel = admitted.cancel_flag();
     let allow_unknown = req.allow_unknown;
     let job_map = map.clone();
-    let standing = if avoid_standing { standing_discs(&ctx.world, &req.map_id, &robot_id, &problem) } else { Vec::new() };
+    let (standing, keep_free, backs_off_from) =
+        if avoid_standing { standing_discs(&ctx.world, &req.map_id, &robot_id, &problem) } else { (Vec::new(), None, Vec::new()) };
     let (result, planning_time_s) = admitted
         .run(move || {
             let base = job_map.env_for(allow_unknown);
@@ -232,7 +254,7 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
             let env = if standing.is_empty() {
                 base
             } else {
-                around = Env::new(Arc::new(blockers::with_standing(base.grid(), &standing)), allow_unknown);
+                around = Env::new(Arc::new(blockers::with_standing(base.grid(), &standing, keep_free)), allow_unknown);
                 &around
             };
             let budget = Budget::with_time_limit(limit_s).with_cancel(cancel);
@@ -271,6 +293,7 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
             allow_unknown,
             stamp: ctx.world.robot_state(&robot_id).map(|s| s.stamp),
             directions: sol.directions.clone().map(Arc::new),
+            backs_off_from,
         };
         if let Err(reason) = ctx.world.track(tracked) {
             tracing::warn!(robot_id, plan_id, %reason, "plan answered but not tracked");

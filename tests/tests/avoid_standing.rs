@@ -81,3 +81,46 @@ async fn a_plan_goes_around_what_stands_and_through_what_moves() {
     h.plan("r1", &around).await.expect("a plan from a start another robot touches");
     h.stop().await.unwrap();
 }
+
+/// Two robots nose to nose in the one-lane aisle, both asking to be planned around what
+/// stands: the one that yields (the greater id) is planned away from the other, clear of it
+/// all along; the one with priority is planned on through (the tracker holds it until the
+/// way is clear). Re-planned through each other, both would drive back into the other.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn of_two_robots_nose_to_nose_the_one_that_yields_is_planned_away() {
+    let h = Harness::start(settings("avoid-standing-priority")).await;
+    let map = aisle_map();
+    h.put_map("aisle", &map).await;
+    // r0 (priority) faces -x at x = 15.0, r9 (yields to r0) faces +x 0.65 m behind it:
+    // their discs (0.3 m each, grown by the 0.1 m margin) touch each other's start.
+    let (r0, r9) = ((15.0, 0.6, std::f64::consts::PI), (14.35, 0.6, 0.0));
+    robot_at(&h, "r0", r0.0, r0.1, 0.0).await;
+    robot_at(&h, "r9", r9.0, r9.1, 0.0).await;
+    h.settle("both states held", |w| w.robot_state("r0").is_some() && w.robot_state("r9").is_some()).await;
+    let ask = |start: (f64, f64, f64), goal: (f64, f64, f64)| {
+        let mut body = request("aisle", "hybrid_astar", start, goal);
+        body["track"] = json!(false);
+        body["avoid_standing"] = json!(true);
+        body["reverse"] = json!({"enabled": true});
+        body
+    };
+
+    // r9 wants to pass r0 (goal beyond it): planned away, never closer to r0 than where it
+    // stands now, less a centimetre.
+    let mut tracked = ask(r9, G);
+    tracked["track"] = json!(true);
+    let away = h.plan("r9", &tracked).await.expect("a way round r0 for r9");
+    // Its tracked plan names r0 as the robot it backs away from: r0 predicts it while near.
+    h.settle("r9's plan tracked as backing away from r0", |w| w.tracked_plan("r9").is_some_and(|p| p.backs_off_from == ["r0"])).await;
+    let gap: f64 = (r0.0 - r9.0).abs();
+    let nearest = closest(&away, r0.0, r0.1);
+    assert!(nearest >= gap - 0.01, "r9's plan comes within {nearest:.3} m of r0 (stands {gap:.2} m away)");
+    assert!(away.path.iter().any(|q| q.y > 1.6), "r9 is sent round above the wall");
+
+    // r0 wants to pass r9 (goal behind it): r9 yields, so its disc is left out and r0's
+    // plan goes straight down the aisle through where r9 stands.
+    let on = h.plan("r0", &ask(r0, (S.0, S.1, std::f64::consts::PI))).await.expect("a plan on for r0");
+    assert!(closest(&on, r9.0, r9.1) < 0.1, "r0 is planned on through the aisle");
+    assert!(on.path.iter().all(|q| q.y < 1.2), "r0 stays in the aisle");
+    h.stop().await.unwrap();
+}

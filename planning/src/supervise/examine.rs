@@ -111,6 +111,11 @@ impl Tracker {
         if !on_schedule_wait && self.hold_stands(id, &watch, &watched, &movers) {
             return None;
         }
+        // Reactive: a stopped robot stays stopped while one it yields to is close and free
+        // to drive ([`Tracker::priority_free_near`]).
+        if retimed.is_none() && matches!(watch.hold, Hold::Stopped(_)) && self.priority_free_near(world, id).is_some() {
+            return None;
+        }
         let t_decide = self.clock.now_s();
         self.decisions += 1;
         let decision = decide(env, &watched, &movers, &self.params, &self.repair);

@@ -22,7 +22,11 @@
 //! along its own plan from its last state. The robot with the greater id yields (detours or
 //! waits) to the one with the smaller id, which ignores it while it drives, so two robots
 //! never both swerve and the outcome does not depend on message order. A yielding robot
-//! that holds still (waiting or stopped) is a standing disc to everyone.
+//! that holds still (waiting or stopped) is a standing disc to everyone. A yielding robot
+//! re-planned away from one it yields to, which stood touching its start
+//! ([`TrackedPlan::backs_off_from`]), is predicted along that plan by the one it backs away
+//! from while the two are near: two robots jammed nose to nose or side by side then part
+//! with the one that has priority held until the other is out of its way.
 //!
 //! **Time** ([`clock`]): decisions are in world time; the injected [`Clock`] only measures
 //! how late a Replan lands, so a test on a [`ManualClock`] is deterministic.
@@ -192,14 +196,15 @@ impl Tracker {
                 v
             }
             Trigger::RobotState(id) | Trigger::Plan(id) => {
-                // The robot itself, and the robots that yield to it.
+                // The robot itself, the robots that yield to it, and the ones it backs away
+                // from (they predict it while it is near).
                 let mut v = vec![(id.clone(), None)];
                 if let Some(plan) = world.tracked_plan(id) {
                     v.extend(
                         world
                             .tracked_robots_on(&plan.map_id)
                             .into_iter()
-                            .filter(|r| movers::yields_to(r, id))
+                            .filter(|r| movers::yields_to(r, id) || plan.backs_off_from.contains(r))
                             .map(|r| (r, Some(Focus::Robot(id.as_str())))),
                     );
                 }

@@ -14,7 +14,7 @@ use nomopp_proto::msg::Obstacle;
 pub(crate) enum Focus<'a> {
     /// This obstacle of the robot's map.
     Obstacle(&'a str),
-    /// This robot, which the examined one yields to.
+    /// This robot, which the examined one yields to (or which backs away from it).
     Robot(&'a str),
 }
 
@@ -27,7 +27,46 @@ pub fn yields_to(robot: &str, other: &str) -> bool {
 /// Seconds of the service's clock without a state after which a robot counts as silent.
 pub const SILENT_AFTER_S: f64 = 1.0;
 
+/// Centre to centre, metres: how near a robot backing away from one it yields to
+/// ([`super::TrackedPlan::backs_off_from`]) must be for that one to predict it. Two robots
+/// that stood nose to nose are 0.7-1 m apart; a back-off drives them 2-3 m apart before
+/// either turns away, and beyond that the yielding robot keeps out of the way as any other.
+pub const BACK_OFF_RANGE_M: f64 = 3.0;
+
+/// Whether `plan`'s robot, standing at `at`, backs away from robot `id` standing at `from`
+/// and is still within [`BACK_OFF_RANGE_M`] of it.
+fn backs_off_near(plan: &super::TrackedPlan, id: &str, at: Option<(f64, f64)>, from: Option<(f64, f64)>) -> bool {
+    plan.backs_off_from.iter().any(|b| b == id)
+        && at.zip(from).is_some_and(|((x, y), (fx, fy))| (x - fx).hypot(y - fy) < BACK_OFF_RANGE_M)
+}
+
+/// Metres of path left under which a robot counts as arrived (it no longer sets off).
+const ARRIVED_M: f64 = 0.5;
+
 impl Tracker {
+    /// A robot that robot `id` yields to, within [`BACK_OFF_RANGE_M`] of it and free to
+    /// drive (no hold, not silent, not arrived), unless `id` is backing away from it. A
+    /// stopped robot does not set off while there is one: of two robots that stopped close
+    /// to each other, only one moves at a time. Both set off in the same instant when each
+    /// found its way clear of the other standing still, and touched within a second (their
+    /// cars swing off the path as they start; `fleet` seed 30).
+    pub(crate) fn priority_free_near(&self, world: &dyn WorldView, id: &str) -> Option<String> {
+        let me = world.robot_state(id)?;
+        let mine = world.tracked_plan(id)?;
+        world.tracked_robots_on(&mine.map_id).into_iter().find(|other| {
+            if other.as_str() == id || !yields_to(id, other) || mine.backs_off_from.contains(other) || self.is_silent(other) {
+                return false;
+            }
+            let (Some(st), Some(plan)) = (world.robot_state(other), world.tracked_plan(other)) else { return false };
+            let near = (st.pose.x - me.pose.x).hypot(st.pose.y - me.pose.y) < BACK_OFF_RANGE_M;
+            let free = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id).is_some_and(|w| {
+                let left = w.arc.last().copied().unwrap_or(0.0) - w.arc.get(w.progress_index).copied().unwrap_or(0.0);
+                matches!(w.hold, Hold::None) && left > ARRIVED_M
+            });
+            near && free
+        })
+    }
+
     /// Whether robot `id` has sent no state for [`SILENT_AFTER_S`] (a robot never heard from
     /// since its plan was tracked is not silent: it has no state to stand at).
     pub(crate) fn is_silent(&self, id: &str) -> bool {
@@ -82,8 +121,9 @@ impl Tracker {
     }
 
     /// The movers robot `id` must keep clear of until world time `until`: obstacles on its
-    /// map, and the tracked robots it yields to, predicted along their plans. With a `focus`,
-    /// only that one mover.
+    /// map, and the tracked robots it yields to, predicted along their plans (and a robot
+    /// that yields to it but backs away from it near by, [`BACK_OFF_RANGE_M`]). With a
+    /// `focus`, only that one mover.
     pub(crate) fn movers_for(&self, world: &dyn WorldView, id: &str, map_id: &str, until: f64, focus: Option<Focus<'_>>) -> Vec<Mover> {
         let obstacles = match focus {
             Some(Focus::Obstacle(f)) => world.obstacle(map_id, f).map(|o| vec![(f.to_string(), o)]).unwrap_or_default(),
@@ -99,6 +139,7 @@ impl Tracker {
             Some(Focus::Robot(f)) => world.tracked_plan(f).into_iter().collect(),
             None => world.tracked_plans(),
         };
+        let me = world.robot_state(id).map(|s| (s.pose.x, s.pose.y));
         for plan in others {
             let other = &plan.robot_id;
             if other.as_str() == id || plan.map_id != map_id {
@@ -114,12 +155,14 @@ impl Tracker {
                 }
                 continue;
             }
-            if yields_to(other, id) {
+            let backing_off = || backs_off_near(&plan, id, world.robot_state(other).map(|s| (s.pose.x, s.pose.y)), me);
+            if yields_to(other, id) && !backing_off() {
                 // A robot that yields to this one keeps out of its way and is not predicted
                 // while it drives. One that holds still (waiting, or stopped for want of
                 // anything better) stands where it is until told otherwise: an obstacle, or
                 // the robot with priority drives into it (one following it down an aisle
-                // did, in the fleet scenario).
+                // did, in the fleet scenario). One that backs away from this one near by is
+                // predicted along its plan below: it is still in the way.
                 let holding = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id && !matches!(w.hold, Hold::None));
                 if let (Some(w), Some(st)) = (holding, world.robot_state(other)) {
                     movers.push(Mover {

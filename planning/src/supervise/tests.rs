@@ -87,6 +87,7 @@ fn track(world: &TestWorld, robot_id: &str, plan_id: &str, map_id: &str, path: &
             allow_unknown: false,
             stamp: None,
             directions: None,
+            backs_off_from: Vec::new(),
         });
 }
 
@@ -238,6 +239,98 @@ fn a_robot_that_yields_is_avoided_once_it_has_stopped_in_the_way() {
         let gap = r.path.iter().map(|p| (p.x - down[60].x).hypot(p.y - down[60].y)).fold(f64::INFINITY, f64::min);
         assert!(gap > 0.6, "the detour passes {gap} m from the stopped robot's centre");
     }
+}
+
+/// r1 stands at the start of its path along y = 6 (x from 2); r2, which yields to it, stood
+/// nose to nose with it 1 m ahead and now drives away along r1's path at 0.3 m/s, slower
+/// than r1 will. `backs_off_from` is r2's plan's list.
+fn backing_off(backs_off_from: &[&str]) -> (TestWorld, Tracker) {
+    let world = world_with_robot(&straight());
+    let away: Vec<Pose> = (0..=90).map(|i| Pose::new(3.0 + i as f64 * 0.1, 6.0, std::f64::consts::PI)).collect();
+    let mut plan = TrackedPlan {
+        plan_id: "p2".into(),
+        robot_id: "r2".into(),
+        map_id: "floor".into(),
+        map_version: world.map_version("floor").unwrap(),
+        planner: PlannerKind::HybridAstar,
+        path: Arc::new(away.clone()),
+        robot: RobotParams::default(),
+        allow_unknown: false,
+        stamp: Some(0.0),
+        directions: None,
+        backs_off_from: backs_off_from.iter().map(|s| s.to_string()).collect(),
+    };
+    plan.backs_off_from.sort();
+    world.track(plan);
+    world.put_robot_state("r2", RobotState { map_id: "floor".into(), pose: away[0], speed: 0.3, stamp: 0.0, plan_id: Some("p2".into()), session: None });
+    world.put_robot_state("r1", RobotState { speed: 0.0, ..state(2.0, 0.0) });
+    (world, tracker(reactive()))
+}
+
+#[test]
+fn a_robot_backing_away_is_predicted_by_the_one_it_backs_away_from() {
+    // A yielding robot that drives is ignored by the one with priority...
+    let (world, mut t) = backing_off(&[]);
+    let out: Vec<Replan> = t.handle(&world, &Trigger::RobotState("r1".into())).into_iter().filter(|r| r.robot_id == "r1").collect();
+    assert!(out.is_empty(), "{out:?}");
+    // ...and its states do not concern it.
+    assert!(t.handle(&world, &Trigger::RobotState("r2".into())).iter().all(|r| r.robot_id == "r2"));
+    // Backing away from r1, it is still in r1's way: r1 is held (or sent round it) until
+    // it is out of it, on r1's own state and on r2's.
+    for trigger in ["r1", "r2"] {
+        let (world, mut t) = backing_off(&["r1"]);
+        let out: Vec<Replan> = t.handle(&world, &Trigger::RobotState(trigger.into())).into_iter().filter(|r| r.robot_id == "r1").collect();
+        assert_eq!(out.len(), 1, "on {trigger}'s state: {out:?}");
+        let r = &out[0];
+        assert_eq!(r.reason.obstacle_id.as_deref(), Some("r2"), "{r:?}");
+        // Judged by stepping both: r1 on what it is told at 1 m/s (after its wait), r2 on
+        // its plan at 0.3 m/s.
+        if r.action != ReplanAction::Stop {
+            let wait = if r.action == ReplanAction::Wait { r.wait_s.unwrap_or(0.0) } else { 0.0 };
+            let total = crate::geom::path_length(&r.path);
+            let closest = (0..1000)
+                .map(|k| {
+                    let t = k as f64 * 0.01;
+                    let (x, y, _) = crate::predict::point_at_arc_length(&r.path, (t - wait).clamp(0.0, total));
+                    (x - (3.0 + 0.3 * t)).hypot(y - 6.0) - 0.6
+                })
+                .fold(f64::INFINITY, f64::min);
+            assert!(closest > 0.0, "r1 drives into r2: {closest:.3} m ({:?})", r.action);
+        }
+    }
+    // Beyond the range it keeps out of the way like any other.
+    let (world, mut t) = backing_off(&["r1"]);
+    let far = Pose::new(3.0 + movers::BACK_OFF_RANGE_M, 6.0, std::f64::consts::PI);
+    world.put_robot_state("r2", RobotState { map_id: "floor".into(), pose: far, speed: 0.3, stamp: 0.0, plan_id: Some("p2".into()), session: None });
+    let out: Vec<Replan> = t.handle(&world, &Trigger::RobotState("r1".into())).into_iter().filter(|r| r.robot_id == "r1").collect();
+    assert!(out.is_empty(), "{out:?}");
+}
+
+#[test]
+fn a_stopped_robot_stays_stopped_while_one_it_yields_to_is_close_and_free_to_drive() {
+    let world = world_with_robot(&straight());
+    // r2 stopped 2 m beside r1's start; its own way leads up, away from r1's.
+    let up: Vec<Pose> = (0..=60).map(|i| Pose::new(2.0, 8.0 + i as f64 * 0.1, std::f64::consts::FRAC_PI_2)).collect();
+    track(&world, "r2", "p2", "floor", &up);
+    let r2_at = |stamp: f64| RobotState { map_id: "floor".into(), pose: up[0], speed: 0.0, stamp, plan_id: Some("p2".into()), session: None };
+    world.put_robot_state("r1", RobotState { speed: 0.0, ..state(2.0, 0.0) });
+    world.put_robot_state("r2", r2_at(0.0));
+    let mut t = tracker(reactive());
+    assert!(t.sync_watch(&world, "r1") && t.sync_watch(&world, "r2"));
+    if let Some(w) = t.watches.get_mut("r2") {
+        w.hold = Hold::Stopped(0.0);
+    }
+    // r1 (priority, no hold, its path ahead) is 2 m away: r2 is not let go.
+    world.put_robot_state("r2", r2_at(1.0));
+    let out = t.handle(&world, &Trigger::RobotState("r2".into()));
+    assert!(out.iter().all(|r| r.robot_id != "r2"), "{out:?}");
+    assert_eq!(t.priority_free_near(&world, "r2").as_deref(), Some("r1"));
+    // r1 has driven on, 4.5 m away: r2 resumes.
+    world.put_robot_state("r1", state(6.0, 1.5));
+    world.put_robot_state("r2", r2_at(2.0));
+    let out: Vec<Replan> = t.handle(&world, &Trigger::RobotState("r2".into())).into_iter().filter(|r| r.robot_id == "r2").collect();
+    assert_eq!(out.len(), 1, "{out:?}");
+    assert_eq!((out[0].action, out[0].reason.kind.as_str()), (ReplanAction::Follow, "resume"));
 }
 
 /// A corridor 1.2 m wide (y 1.4 to 2.6 m, 30 m long) with `r1` tracked along its middle.

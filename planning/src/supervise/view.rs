@@ -69,6 +69,11 @@ pub struct TrackedPlan {
     /// The driving direction from each pose (the reverse extension), when some segment is
     /// driven backward.
     pub directions: Option<Arc<Vec<Direction>>>,
+    /// The robots this plan backs away from: robots the planning robot yields to, which
+    /// stood touching its start when it was planned around them (`avoid_standing`). They
+    /// predict it along this plan while it is near ([`super::movers::BACK_OFF_RANGE_M`]),
+    /// where they would ignore a yielding robot that drives: it is not out of their way yet.
+    pub backs_off_from: Vec<String>,
 }
 
 /// What woke the tracker.

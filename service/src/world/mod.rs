@@ -299,6 +299,7 @@ mod tests {
             allow_unknown: false,
             stamp: None,
             directions: None,
+            backs_off_from: Vec::new(),
         }
     }
 
