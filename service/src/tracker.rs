@@ -66,8 +66,8 @@ pub fn spawn(
         let mut schedule_due = false;
         loop {
             // Block for the next trigger; with a schedule held back, only until the rate
-            // limit lets it out. (Polling here instead, 5 ms at a time, made every update
-            // of a busy fleet wait up to 5 ms before it was looked at.)
+            // limit lets it out. Blocking, not polling: an update is looked at the moment it
+            // arrives (a 5 ms poll here held every update of a busy fleet for up to 5 ms).
             let next = if schedule_due {
                 let wait = Duration::from_secs_f64((SUMMARY_EVERY_S - (clock.now_s() - scheduled_s)).clamp(0.0, SUMMARY_EVERY_S));
                 match rx.recv_timeout(wait) {
