@@ -8,9 +8,10 @@
 #     put while the run lasts and deleted when it ends, so obstacles come and go all along.
 # Every 30 s it samples the service's resident memory (VmRSS) and thread count from
 # /proc/PID/status and the allocator's heap in use and free from `planner-service status
-# --json` (field memory); every 60 s the Replan latency p99 (field replan_latency_ms.p99). It writes a CSV and prints the growth after warm-up
-# (SOAK_WARMUP_MIN, default 2 min): first and last sample after warm-up, their difference,
-# the maximum, and a least-squares slope in MB per hour.
+# --json` (field memory); every 60 s the Replan latency p99 (field replan_latency_ms.p99).
+# It writes a CSV and prints the growth after warm-up (SOAK_WARMUP_MIN, default 2 min):
+# first and last sample after warm-up, their difference, the maximum, a least-squares slope
+# in MB per hour, and the heap in use and free.
 #
 # Env: SOAK_MINUTES, SOAK_WARMUP_MIN, SOAK_OUT (folder, default bench/longrun/out),
 # SOAK_PORT (default a free one), SOAK_NO_BUILD=1 (use the binaries already built),

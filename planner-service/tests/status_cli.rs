@@ -20,7 +20,14 @@ async fn status_prints_a_running_service_and_fails_without_one() {
     c.insert_json5("scouting/multicast/enabled", "false").unwrap();
     c.insert_json5("listen/endpoints", &format!(r#"["tcp/127.0.0.1:{port}"]"#)).unwrap();
     let prefix = format!("status_cli/{}", std::process::id());
-    let settings = nomopp_service::Settings { prefix: prefix.clone(), instance: "cli-test".into(), workers: 1, ..Default::default() };
+    // Heap trims every 20 ms, so the status shows some soon after the start.
+    let settings = nomopp_service::Settings {
+        prefix: prefix.clone(),
+        instance: "cli-test".into(),
+        workers: 1,
+        malloc_trim_period: Some(Duration::from_millis(20)),
+        ..Default::default()
+    };
     let (tx, rx) = tokio::sync::oneshot::channel::<()>();
     let svc = tokio::spawn(nomopp_service::run(c, settings, async move {
         let _ = rx.await;
@@ -41,6 +48,23 @@ async fn status_prints_a_running_service_and_fails_without_one() {
     let s: Status = serde_json::from_slice(out.stdout.split(|b| *b == b'\n').next().unwrap()).expect("one Status JSON line");
     assert_eq!(s.instance, "cli-test");
     assert!(s.refused.contains_key("stale") && s.uptime_s >= 0.0);
+    // The process's memory as the allocator counts it (glibc), and the trims done so far.
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        let m = s.memory.expect("the status carries the memory");
+        assert!(m.resident_bytes > 0 && m.heap_in_use_bytes > 0, "{m:?}");
+        let first = m.trims;
+        let deadline = std::time::Instant::now() + Duration::from_secs(20);
+        loop {
+            let flags: Vec<String> = flags.iter().map(|s| s.to_string()).chain(["--json".to_string()]).collect();
+            let out = tokio::task::spawn_blocking(move || status(&flags.iter().map(String::as_str).collect::<Vec<_>>())).await.unwrap();
+            let again: Status = serde_json::from_slice(out.stdout.split(|b| *b == b'\n').next().unwrap()).expect("one Status JSON line");
+            if again.memory.is_some_and(|m| m.trims > first) {
+                break;
+            }
+            assert!(std::time::Instant::now() < deadline, "no heap trim within 20 s at a 20 ms period: {:?}", again.memory);
+        }
+    }
     let flags_owned: Vec<String> = flags.iter().map(|s| s.to_string()).collect();
     let out = tokio::task::spawn_blocking(move || status(&flags_owned.iter().map(String::as_str).collect::<Vec<_>>())).await.unwrap();
     let text = String::from_utf8_lossy(&out.stdout);

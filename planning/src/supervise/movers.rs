@@ -33,11 +33,10 @@ pub const SILENT_AFTER_S: f64 = 1.0;
 /// either turns away, and beyond that the yielding robot keeps out of the way as any other.
 pub const BACK_OFF_RANGE_M: f64 = 3.0;
 
-/// Whether `plan`'s robot, standing at `at`, backs away from robot `id` standing at `from`
-/// and is still within [`BACK_OFF_RANGE_M`] of it.
-fn backs_off_near(plan: &super::TrackedPlan, id: &str, at: Option<(f64, f64)>, from: Option<(f64, f64)>) -> bool {
-    plan.backs_off_from.iter().any(|b| b == id)
-        && at.zip(from).is_some_and(|((x, y), (fx, fy))| (x - fx).hypot(y - fy) < BACK_OFF_RANGE_M)
+/// Whether robots `a` and `b` were last seen within [`BACK_OFF_RANGE_M`] of each other
+/// (centre to centre); false when either has no state.
+fn within_back_off_range(world: &dyn WorldView, a: &str, b: &str) -> bool {
+    world.robot_state(a).zip(world.robot_state(b)).is_some_and(|(p, q)| (p.pose.x - q.pose.x).hypot(p.pose.y - q.pose.y) < BACK_OFF_RANGE_M)
 }
 
 /// Metres of path left under which a robot counts as arrived (it no longer sets off).
@@ -51,19 +50,18 @@ impl Tracker {
     /// found its way clear of the other standing still, and touched within a second (their
     /// cars swing off the path as they start; `fleet` seed 30).
     pub(crate) fn priority_free_near(&self, world: &dyn WorldView, id: &str) -> Option<String> {
-        let me = world.robot_state(id)?;
         let mine = world.tracked_plan(id)?;
         world.tracked_robots_on(&mine.map_id).into_iter().find(|other| {
             if other.as_str() == id || !yields_to(id, other) || mine.backs_off_from.contains(other) || self.is_silent(other) {
                 return false;
             }
-            let (Some(st), Some(plan)) = (world.robot_state(other), world.tracked_plan(other)) else { return false };
-            let near = (st.pose.x - me.pose.x).hypot(st.pose.y - me.pose.y) < BACK_OFF_RANGE_M;
-            let free = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id).is_some_and(|w| {
-                let left = w.arc.last().copied().unwrap_or(0.0) - w.arc.get(w.progress_index).copied().unwrap_or(0.0);
-                matches!(w.hold, Hold::None) && left > ARRIVED_M
-            });
-            near && free
+            let Some(plan) = world.tracked_plan(other) else { return false };
+            let free = self
+                .watches
+                .get(other)
+                .filter(|w| w.plan_id == plan.plan_id)
+                .is_some_and(|w| matches!(w.hold, Hold::None) && w.remaining_m() > ARRIVED_M);
+            free && within_back_off_range(world, id, other)
         })
     }
 
@@ -139,7 +137,6 @@ impl Tracker {
             Some(Focus::Robot(f)) => world.tracked_plan(f).into_iter().collect(),
             None => world.tracked_plans(),
         };
-        let me = world.robot_state(id).map(|s| (s.pose.x, s.pose.y));
         for plan in others {
             let other = &plan.robot_id;
             if other.as_str() == id || plan.map_id != map_id {
@@ -155,7 +152,7 @@ impl Tracker {
                 }
                 continue;
             }
-            let backing_off = || backs_off_near(&plan, id, world.robot_state(other).map(|s| (s.pose.x, s.pose.y)), me);
+            let backing_off = || plan.backs_off_from.iter().any(|b| b == id) && within_back_off_range(world, other, id);
             if yields_to(other, id) && !backing_off() {
                 // A robot that yields to this one keeps out of its way and is not predicted
                 // while it drives. One that holds still (waiting, or stopped for want of

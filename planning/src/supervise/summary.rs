@@ -135,7 +135,7 @@ impl Tracker {
                     Hold::Waiting(_) => Activity::Waiting,
                     Hold::Stopped(_) => Activity::Stopped,
                 },
-                remaining_m: w.arc.last().copied().unwrap_or(0.0) - w.arc.get(w.progress_index).copied().unwrap_or(0.0),
+                remaining_m: w.remaining_m(),
                 follows: w.sent.0,
                 waits: w.sent.1,
                 stops: w.sent.2,

@@ -141,6 +141,11 @@ impl Watch {
         self.stopped_by = None;
     }
 
+    /// Metres of path left from the pose last projected onto.
+    pub fn remaining_m(&self) -> f64 {
+        self.arc.last().copied().unwrap_or(0.0) - self.arc.get(self.progress_index).copied().unwrap_or(0.0)
+    }
+
     /// Whether the robot is driving with nothing pending: an update of a single mover that
     /// predicts no contact leaves it alone.
     pub fn is_clear_and_driving(&self) -> bool {
