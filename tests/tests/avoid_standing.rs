@@ -5,7 +5,7 @@ use nomopp_e2e::*;
 use nomopp_proto::keys;
 use nomopp_proto::msg::{Map, Obstacle, PlanResponse, Pose, RobotState};
 use nomopp_planning::grid::OccupancyGrid;
-use nomopp_planning::path_check::{check_path, PathContract};
+use nomopp_planning::path_check::{check_path, check_path_with_directions, PathContract};
 use nomopp_planning::search::RobotModel;
 use serde_json::json;
 use zenoh::bytes::Encoding;
@@ -109,7 +109,11 @@ async fn of_two_robots_nose_to_nose_the_one_that_yields_is_planned_away() {
     // stands now, less a centimetre.
     let mut tracked = ask(r9, G);
     tracked["track"] = json!(true);
-    let away = h.plan("r9", &tracked).await.expect("a way round r0 for r9");
+    let away_ext = h.plan_ext("r9", &tracked).await.expect("a way round r0 for r9");
+    let grid = OccupancyGrid::from_map(&map).unwrap();
+    let contract = |from: (f64, f64, f64), to: (f64, f64, f64)| PathContract::car(pose(from), pose(to), &RobotModel::default(), map.resolution);
+    check_path_with_directions(&grid, &away_ext.base.path, away_ext.directions.as_deref(), &contract(r9, G)).unwrap();
+    let away = away_ext.base;
     // Its tracked plan names r0 as the robot it backs away from: r0 predicts it while near.
     h.settle("r9's plan tracked as backing away from r0", |w| w.tracked_plan("r9").is_some_and(|p| p.backs_off_from == ["r0"])).await;
     let gap: f64 = (r0.0 - r9.0).abs();
@@ -119,7 +123,10 @@ async fn of_two_robots_nose_to_nose_the_one_that_yields_is_planned_away() {
 
     // r0 wants to pass r9 (goal behind it): r9 yields, so its disc is left out and r0's
     // plan goes straight down the aisle through where r9 stands.
-    let on = h.plan("r0", &ask(r0, (S.0, S.1, std::f64::consts::PI))).await.expect("a plan on for r0");
+    let back = (S.0, S.1, std::f64::consts::PI);
+    let on_ext = h.plan_ext("r0", &ask(r0, back)).await.expect("a plan on for r0");
+    check_path_with_directions(&grid, &on_ext.base.path, on_ext.directions.as_deref(), &contract(r0, back)).unwrap();
+    let on = on_ext.base;
     assert!(closest(&on, r9.0, r9.1) < 0.1, "r0 is planned on through the aisle");
     assert!(on.path.iter().all(|q| q.y < 1.2), "r0 stays in the aisle");
     h.stop().await.unwrap();
