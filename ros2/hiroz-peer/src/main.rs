@@ -424,8 +424,9 @@ async fn run(args: &Args, r: &mut Report) -> Result<(), String> {
         data: grid_cells.clone(),
     };
     map_pub.publish(&grid).map_err(|e| format!("/map publish: {e}"))?;
-    let routers_or_peers = session.info().peers_zid().await.count();
-    println!("     /map published (TRANSIENT_LOCAL) with {routers_or_peers} zenoh peers connected");
+    // run.sh starts the service when it reads this line.
+    let peers = session.info().peers_zid().await.count();
+    println!("     /map published (TRANSIENT_LOCAL) while {peers} zenoh peers were connected");
 
     // /plan, subscribed through hiroz before any goal.
     let plan_sub = node.create_sub::<Path>("/plan").build().map_err(|e| format!("/plan subscriber: {e}"))?;
@@ -460,14 +461,17 @@ async fn run(args: &Args, r: &mut Report) -> Result<(), String> {
         .create_action_client::<ComputePathToPose>(ACTION)
         .build()
         .map_err(|e| format!("action client: {e}"))?;
-    let server = client.wait_for_server(t).await;
+    // One deadline for the whole discovery step.
+    let discovery = Instant::now() + t;
+    let left = || discovery.saturating_duration_since(Instant::now());
+    let server = client.wait_for_server(left()).await;
     r.check(server, format!("hiroz sees the action server {ACTION} (send_goal, get_result, cancel_goal, feedback, status)"));
     let graph = node.graph().clone();
     let key = (String::new(), FRONT_NODE.to_string());
-    let node_seen = poll_until(t, || graph.get_node_names().iter().any(|(n, ns)| n == FRONT_NODE && ns == "/")).await;
+    let node_seen = poll_until(left(), || graph.get_node_names().iter().any(|(n, ns)| n == FRONT_NODE && ns == "/")).await;
     r.check(node_seen, format!("hiroz graph: node /{FRONT_NODE}"));
     let has = |kind: EndpointKind, topic: &str| graph.get_names_and_types_by_node(key.clone(), kind).iter().any(|(n, _)| n == topic);
-    let entities = poll_until(t, || {
+    let entities = poll_until(left(), || {
         has(EndpointKind::Subscription, "/map")
             && has(EndpointKind::Publisher, "/plan")
             && graph
