@@ -61,9 +61,9 @@ const H: u32 = 10;
 const RES: f64 = 0.5;
 const OX: f64 = -2.0;
 const OY: f64 = -1.0;
-const START: (f64, f64, f64) = (-1.0, 0.0, 0.0);
-const GOAL: (f64, f64, f64) = (6.0, 0.0, 0.0);
-const GOAL_IN_WALL: (f64, f64, f64) = (3.2, 0.0, 0.0);
+const START: XyYaw = (-1.0, 0.0, 0.0);
+const GOAL: XyYaw = (6.0, 0.0, 0.0);
+const GOAL_IN_WALL: XyYaw = (3.2, 0.0, 0.0);
 /// The planner of the compared plans: grid A*, deterministic.
 const PLANNER: &str = "astar";
 /// Pose-for-pose tolerance between the action's path and the native plan's (metres,
@@ -155,7 +155,7 @@ fn header(frame: &str, sec: i32) -> Header {
     Header { stamp: time(sec), frame_id: frame.to_string() }
 }
 
-fn pose_stamped((x, y, yaw): (f64, f64, f64)) -> PoseStamped {
+fn pose_stamped((x, y, yaw): XyYaw) -> PoseStamped {
     PoseStamped {
         header: header("map", 0),
         pose: Pose {
@@ -179,7 +179,10 @@ fn angle_diff(a: f64, b: f64) -> f64 {
     d.abs()
 }
 
-fn goal((start, goal, planner): ((f64, f64, f64), (f64, f64, f64), &str)) -> ComputePathToPoseGoal {
+/// A planar pose: x, y (m), yaw (rad).
+type XyYaw = (f64, f64, f64);
+
+fn goal(start: XyYaw, goal: XyYaw, planner: &str) -> ComputePathToPoseGoal {
     ComputePathToPoseGoal {
         goal: pose_stamped(goal),
         start: pose_stamped(start),
@@ -528,7 +531,7 @@ async fn run(args: &Args, r: &mut Report) -> Result<(), String> {
         let client = &client;
         let get_result = &get_result;
         async move {
-            let handle = tokio::time::timeout(t, client.send_goal(goal((start, goal_pose, planner))))
+            let handle = tokio::time::timeout(t, client.send_goal(goal(start, goal_pose, planner)))
                 .await
                 .map_err(|_| format!("send_goal: no answer within {t:?}"))?
                 .map_err(|e| format!("send_goal: {e}"))?;
@@ -647,7 +650,7 @@ async fn run(args: &Args, r: &mut Report) -> Result<(), String> {
     for i in 0..args.rounds {
         let started = Instant::now();
         let outcome = async {
-            let h = client.send_goal(goal((START, GOAL, PLANNER))).await.map_err(|e| format!("send_goal: {e}"))?;
+            let h = client.send_goal(goal(START, GOAL, PLANNER)).await.map_err(|e| format!("send_goal: {e}"))?;
             h.result_with_timeout(t).await.map_err(|e| format!("result(): {e}"))
         };
         match tokio::time::timeout(t, outcome).await {
