@@ -82,7 +82,7 @@ impl Tracker {
             }
             return;
         };
-        let sample = Sample { stamp: o.stamp, x: o.x, y: o.y, vx: o.vx, vy: o.vy };
+        let sample = sample_of(&o);
         let tracks = self.patrols.entry(map_id.to_string()).or_default();
         match tracks.get_mut(oid) {
             Some(t) => t.observe(sample),
@@ -101,10 +101,22 @@ impl Tracker {
     }
 
     /// An obstacle predicted until `until`: bouncing on its beat if its track shows it
-    /// patrols one and the track is up to date, else the contract's straight line.
+    /// patrols one, else the contract's straight line.
+    ///
+    /// The world can be one update ahead of the track: the obstacle's newer state is in the
+    /// world while its trigger still waits in the tracker's queue behind a robot's state.
+    /// That update is taken into a copy of the track here (taking it again with its trigger
+    /// changes nothing: it is not newer). Falling back to the straight line instead made the
+    /// prediction of a patroller flip from one examination to the next, at 10 Hz each, and
+    /// a robot drove into a crossing on the straight line's word that the mover was leaving.
     pub(crate) fn obstacle_trajectory(&self, map_id: &str, oid: &str, o: &Obstacle, until: f64) -> Trajectory {
         match self.patrols.get(map_id).and_then(|t| t.get(oid)) {
             Some(t) if self.params.predict_patrols && t.last_stamp() == o.stamp => t.trajectory(o.radius, until),
+            Some(t) if self.params.predict_patrols && o.stamp > t.last_stamp() => {
+                let mut ahead = t.clone();
+                ahead.observe(sample_of(o));
+                ahead.trajectory(o.radius, until)
+            }
             _ => Trajectory::linear(o.x, o.y, o.vx, o.vy, o.stamp, o.radius),
         }
     }
@@ -197,4 +209,9 @@ impl Tracker {
         }
         movers
     }
+}
+
+/// An obstacle's state as a patrol track's sample.
+fn sample_of(o: &Obstacle) -> Sample {
+    Sample { stamp: o.stamp, x: o.x, y: o.y, vx: o.vx, vy: o.vy }
 }

@@ -128,12 +128,21 @@ fn guard(t: f64) -> Obstacle {
 
 /// The robot's replies after watching the guard for 20 s and then reporting at x = 2.
 fn decide_against_the_guard(params: ReplanParams) -> Vec<Replan> {
+    decide_against_the_guard_seen(params, 0)
+}
+
+/// As [`decide_against_the_guard`], with the world `ahead` guard updates (10 Hz) further on
+/// than the tracker's triggers: their triggers still wait in the queue behind the robot's.
+fn decide_against_the_guard_seen(params: ReplanParams, ahead: i32) -> Vec<Replan> {
     let path = straight();
     let world = world_with_robot(&path);
     let mut t = tracker(params);
     for k in -200..=0 {
         world.put_obstacle("floor", "guard", guard(k as f64 * 0.1));
         assert!(t.handle(&world, &Trigger::Obstacle("floor".into(), "guard".into())).is_empty());
+    }
+    for k in 1..=ahead {
+        world.put_obstacle("floor", "guard", guard(k as f64 * 0.1));
     }
     world.put_robot_state("r1", state(2.0, 0.0));
     t.handle(&world, &Trigger::RobotState("r1".into()))
@@ -163,6 +172,16 @@ fn a_patrolling_guard_is_expected_back() {
         closest = closest.min((x - g.x).hypot(y - g.y) - 0.3 - g.radius);
     }
     assert!(closest > 0.0, "the robot meets the guard: {closest:.3} m ({:?})", r.action);
+}
+
+#[test]
+fn a_patrolling_guard_is_expected_back_while_its_newest_update_waits_in_the_queue() {
+    // The world holds the guard's next update (still heading away, 0.1 s before it turns)
+    // before the tracker has taken its trigger: the patrol is still predicted.
+    let out = decide_against_the_guard_seen(ReplanParams::default(), 1);
+    assert_eq!(out.len(), 1, "the guard is taken for leaving the path: {out:?}");
+    assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("guard"));
+    assert!(out[0].action != ReplanAction::Stop);
 }
 
 #[test]
