@@ -5,7 +5,8 @@
 //! from a clock. This is what makes prediction deterministic and testable.
 //!
 //! A [`Trajectory`] is a disc whose centre moves piecewise linearly in time: a robot driving
-//! its path at constant speed (one knot per path pose, parked at the goal afterwards), or an
+//! its path at constant speed (one knot per path pose, parked at the goal afterwards) or
+//! speeding up to it ([`SpeedUp`], knots at most [`SPEED_UP_KNOT_M`] apart meanwhile), or an
 //! obstacle moving on a straight line (the contract's `x + vx*(t - stamp)`). Between two
 //! consecutive knots of either trajectory both move linearly, so their relative position is
 //! `D + W*tau` and the discs touch when `|D + W*tau| = ra + rb`: a quadratic in `tau`, solved
@@ -18,6 +19,74 @@ use crate::geom::Pose;
 #[inline]
 fn norm(dx: f64, dy: f64) -> f64 {
     (dx * dx + dy * dy).sqrt()
+}
+
+/// Most path length between two knots while a [`SpeedUp`] accelerates, metres: the chord
+/// between two knots runs ahead of the accelerating car by at most `a*dt^2/8`, 2.6 cm at
+/// 0.25 m from rest at 1.5 m/s².
+pub const SPEED_UP_KNOT_M: f64 = 0.25;
+
+/// How a robot's speed evolves along its path: from `v0`, accelerating at `accel_mps2` to
+/// `v_max`, then on at `v_max`. A car that sets off after a wait, or is still speeding up,
+/// is at a place later than a constant `v0` would put it and earlier than a constant
+/// `v_max`; both were wrong in opposite ways (the first took a car that had just set off
+/// for one crawling through a crossing, and told it to wait again).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeedUp {
+    /// Speed at the start, m/s (at least 0).
+    pub v0: f64,
+    /// Cruise speed, m/s.
+    pub v_max: f64,
+    /// Acceleration up to the cruise speed, m/s².
+    pub accel_mps2: f64,
+}
+
+impl SpeedUp {
+    /// Constant `speed` (no acceleration phase).
+    pub fn constant(speed: f64) -> Self {
+        SpeedUp { v0: speed, v_max: speed, accel_mps2: 0.0 }
+    }
+
+    /// The profile from `v0` (clamped at 0) up to `v_max` (never below `v0`).
+    pub fn from(v0: f64, v_max: f64, accel_mps2: f64) -> Self {
+        let v0 = v0.max(0.0);
+        SpeedUp { v0, v_max: v_max.max(v0), accel_mps2: accel_mps2.max(0.0) }
+    }
+
+    /// Whether the robot never moves on this profile.
+    pub fn stands(&self) -> bool {
+        self.v_max <= 0.0 || (self.v0 <= 0.0 && self.accel_mps2 <= 0.0)
+    }
+
+    /// Path length covered while accelerating, metres (0 without an acceleration phase).
+    pub fn accel_distance_m(&self) -> f64 {
+        if self.accel_mps2 > 0.0 && self.v_max > self.v0 {
+            (self.v_max * self.v_max - self.v0 * self.v0) / (2.0 * self.accel_mps2)
+        } else {
+            0.0
+        }
+    }
+
+    /// Seconds to drive `d` metres from the start (infinite if it never gets there).
+    pub fn time_for(&self, d: f64) -> f64 {
+        let d = d.max(0.0);
+        if d == 0.0 {
+            return 0.0;
+        }
+        if self.stands() {
+            return f64::INFINITY;
+        }
+        let d_acc = self.accel_distance_m();
+        if d_acc <= 0.0 {
+            return d / self.v0.max(self.v_max);
+        }
+        let a = self.accel_mps2;
+        if d <= d_acc {
+            (-self.v0 + (self.v0 * self.v0 + 2.0 * a * d).sqrt()) / a
+        } else {
+            (self.v_max - self.v0) / a + (d - d_acc) / self.v_max
+        }
+    }
 }
 
 /// A disc moving piecewise linearly in time.
@@ -97,36 +166,60 @@ impl Trajectory {
         if path.is_empty() {
             return Self::stationary(0.0, 0.0, radius);
         }
-        Self::along_from(path, point_at_arc_length(path, s0), t0, speed, radius, t_max)
+        Self::along_from(path, point_at_arc_length(path, s0), t0, SpeedUp::constant(speed), radius, t_max)
     }
 
     /// [`Trajectory::along_path_until`] with the path's [`cumulative_arc`].
     pub fn along_measured_until(path: &[Pose], arc: &[f64], s0: f64, t0: f64, speed: f64, radius: f64, t_max: f64) -> Self {
+        Self::speeding_up_until(path, arc, s0, t0, SpeedUp::constant(speed), radius, t_max)
+    }
+
+    /// [`Trajectory::along_measured_until`] on a [`SpeedUp`] profile: from `s0` at `t0`
+    /// with `profile.v0`, accelerating to `profile.v_max`.
+    pub fn speeding_up_until(path: &[Pose], arc: &[f64], s0: f64, t0: f64, profile: SpeedUp, radius: f64, t_max: f64) -> Self {
         if path.is_empty() {
             return Self::stationary(0.0, 0.0, radius);
         }
-        Self::along_from(path, point_at_measured(path, arc, s0), t0, speed, radius, t_max)
+        Self::along_from(path, point_at_measured(path, arc, s0), t0, profile, radius, t_max)
     }
 
-    /// From `(x0, y0)` on segment `i0` of `path` at `t0`, the rest of the path at `speed`.
-    fn along_from(path: &[Pose], (x0, y0, i0): (f64, f64, usize), t0: f64, speed: f64, radius: f64, t_max: f64) -> Self {
+    /// From `(x0, y0)` on segment `i0` of `path` at `t0`, the rest of the path on `profile`.
+    fn along_from(path: &[Pose], (x0, y0, i0): (f64, f64, usize), t0: f64, profile: SpeedUp, radius: f64, t_max: f64) -> Self {
         let mut knots = Vec::with_capacity((path.len() - i0 + 1).min(256));
         knots.push((t0, x0, y0));
-        if speed > 0.0 {
-            let mut t = t0;
+        if !profile.stands() {
+            let d_acc = profile.accel_distance_m();
+            // Path length driven so far, and where the last knot is.
+            let mut s = 0.0;
             let (mut px, mut py) = (x0, y0);
-            for p in &path[i0 + 1..] {
+            'path: for p in &path[i0 + 1..] {
                 let d = norm(p.x - px, p.y - py);
                 if d <= 1e-12 {
                     continue;
                 }
-                t += d / speed;
-                knots.push((t, p.x, p.y));
+                // While accelerating, knots at most SPEED_UP_KNOT_M apart along the segment.
+                let left_accelerating = (d_acc - s).max(0.0);
+                let pieces = if left_accelerating > 0.0 { (d.min(left_accelerating) / SPEED_UP_KNOT_M).ceil().max(1.0) as usize } else { 1 };
+                let pieces = if left_accelerating > 0.0 && left_accelerating < d { pieces + 1 } else { pieces };
+                let (sx, sy) = (px, py);
+                for k in 1..=pieces {
+                    let f = if k == pieces { 1.0 } else { (k as f64 * SPEED_UP_KNOT_M / d).min(1.0) };
+                    let t = t0 + profile.time_for(s + f * d);
+                    if !t.is_finite() {
+                        break 'path;
+                    }
+                    let (x, y) = (sx + f * (p.x - sx), sy + f * (p.y - sy));
+                    if knots.last().is_some_and(|l| t <= l.0) {
+                        continue;
+                    }
+                    knots.push((t, x, y));
+                    if t > t_max {
+                        break 'path;
+                    }
+                }
+                s += d;
                 px = p.x;
                 py = p.y;
-                if t > t_max {
-                    break;
-                }
             }
         }
         Trajectory { knots, v_before: (0.0, 0.0), v_after: (0.0, 0.0), radius }
@@ -504,6 +597,58 @@ mod tests {
         assert!((seen.0 - x0).abs() < 1e-3 && (seen.1 - y0).abs() < 1e-3 && (seen.2 - x1).abs() < 1e-3 && (seen.3 - y1).abs() < 1e-3);
         let ob = Trajectory::linear(1.0, 2.0, -1.0, 0.5, 0.0, 0.3);
         assert_eq!(ob.bounds(2.0, 0.0), (-1.0, 2.0, 1.0, 3.0));
+    }
+
+    /// Independent of [`SpeedUp::time_for`]: path length after `dt` seconds of speeding up
+    /// from `v0` at `a` to `vmax`, integrated in 1 ms steps.
+    fn stepped_ramp(v0: f64, vmax: f64, a: f64, dt: f64) -> f64 {
+        let (mut s, mut v, mut t) = (0.0, v0, 0.0);
+        while t < dt - 1e-12 {
+            let h = (dt - t).min(1e-3);
+            let v1 = (v + a * h).min(vmax);
+            s += 0.5 * (v + v1) * h;
+            v = v1;
+            t += h;
+        }
+        s
+    }
+
+    #[test]
+    fn a_robot_speeding_up_is_where_its_ramp_puts_it() {
+        // Sparse poses (10 m apart) and dense ones (0.1 m): the knots, not the path's, follow
+        // the ramp while it lasts.
+        let sparse = vec![Pose::new(0.0, 0.0, 0.0), Pose::new(10.0, 0.0, 0.0), Pose::new(10.0, 10.0, 1.57)];
+        let dense: Vec<Pose> = (0..=200).map(|i| Pose::new(i as f64 * 0.1, 0.0, 0.0)).collect();
+        for path in [sparse, dense] {
+            let arc = cumulative_arc(&path);
+            for (v0, vmax, a) in [(0.0, 1.0, 1.5), (0.15, 1.0, 1.5), (0.5, 2.0, 0.5), (1.0, 1.0, 1.5)] {
+                let tr = Trajectory::speeding_up_until(&path, &arc, 0.0, 2.0, SpeedUp::from(v0, vmax, a), 0.3, f64::INFINITY);
+                for k in 0..=80 {
+                    let dt = k as f64 * 0.1;
+                    let want = stepped_ramp(v0, vmax, a, dt).min(20.0);
+                    let (x, y) = tr.position(2.0 + dt);
+                    let (wx, wy, _) = point_at_measured(&path, &arc, want);
+                    let err = (x - wx).hypot(y - wy);
+                    // The chord between knots leads the car by a*h^2/8 at most (h: seconds
+                    // between knots, 0.58 s for the first 0.25 m from rest at 1.5 m/s²).
+                    assert!(err < 0.07, "v0 {v0} vmax {vmax} a {a}: at +{dt:.1} s off by {err:.3} m");
+                }
+                let d = 7.5;
+                let t = SpeedUp::from(v0, vmax, a).time_for(d);
+                assert!((stepped_ramp(v0, vmax, a, t) - d).abs() < 1e-3, "time_for({d}) = {t}");
+            }
+        }
+        // A constant profile is the constant-speed trajectory, knot for knot.
+        let path: Vec<Pose> = (0..=20).map(|i| Pose::new(i as f64, 0.0, 0.0)).collect();
+        let arc = cumulative_arc(&path);
+        assert_eq!(
+            Trajectory::speeding_up_until(&path, &arc, 0.5, 1.0, SpeedUp::constant(0.7), 0.3, 9.0),
+            Trajectory::along_measured_until(&path, &arc, 0.5, 1.0, 0.7, 0.3, 9.0)
+        );
+        // Nothing that does not move, moves.
+        assert!(SpeedUp::from(0.0, 1.0, 0.0).stands() && SpeedUp::constant(0.0).stands());
+        let still = Trajectory::speeding_up_until(&path, &arc, 3.0, 0.0, SpeedUp::from(0.0, 1.0, 0.0), 0.3, 9.0);
+        assert_eq!(still.position(5.0), (3.0, 0.0));
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! Predicted contacts: the earliest contact of the robot driving its path with any mover it
 //! must keep clear of ([`earliest_conflict`], closed form per piece), and the box test that
 //! rules most movers out before it ([`BroadPhase`]).
-use super::types::{effective_speed, Conflict, Mover, ReplanParams, Watched};
+use super::types::{speed_profile, Conflict, Mover, ReplanParams, Watched};
 use crate::predict::{first_contact, project_onto_measured, Contact, Trajectory};
 
 /// The cheap first test of a contact search: the box the robot's disc sweeps over a time
@@ -23,9 +23,8 @@ impl BroadPhase {
     pub fn for_robot(w: &Watched<'_>, params: &ReplanParams, extra_s: f64) -> Self {
         let (s0, _, _) = project_onto_measured(w.path, w.arc, w.pose.x, w.pose.y, w.progress_index);
         let t1 = w.stamp + params.horizon_s + extra_s.max(0.0);
-        let speed = effective_speed(w, params);
         let keep = params.kept_radius(w.robot.radius_m);
-        let me = Trajectory::along_measured_until(w.path, w.arc, s0, w.stamp, speed, keep, t1);
+        let me = Trajectory::speeding_up_until(w.path, w.arc, s0, w.stamp, speed_profile(w, params), keep, t1);
         Self::new(&me, w.stamp, t1)
     }
 
@@ -52,11 +51,10 @@ impl BroadPhase {
 /// mover within the horizon.
 pub fn earliest_conflict(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams) -> Option<(Conflict, Contact, usize)> {
     let (s0, _, _) = project_onto_measured(w.path, w.arc, w.pose.x, w.pose.y, w.progress_index);
-    let speed = effective_speed(w, params);
     // The robot's disc grown by the margin: contacts are predicted at that separation.
     let keep = params.kept_radius(w.robot.radius_m);
     let t_end = w.stamp + params.horizon_s;
-    let me = Trajectory::along_measured_until(w.path, w.arc, s0, w.stamp, speed, keep, t_end);
+    let me = Trajectory::speeding_up_until(w.path, w.arc, s0, w.stamp, speed_profile(w, params), keep, t_end);
     let mut best: Option<(Conflict, Contact, usize)> = None;
     for (i, m) in movers.iter().enumerate() {
         let (mx, my) = m.trajectory.position(w.stamp);

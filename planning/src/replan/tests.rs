@@ -107,8 +107,9 @@ fn a_crossing_obstacle_gets_a_detour_that_keeps_the_discs_apart() {
 }
 
 /// Independent judge for a robot that drives on at `v` for `lag` seconds from `t0`,
-/// brakes at `decel` to rest, stands until `t0 + lag + wait`, then drives at `v` again:
-/// stepped every 10 ms along `path`, the smallest surface distance to the obstacle.
+/// brakes at `decel` to rest, stands until `t0 + lag + wait`, then speeds up at the same
+/// rate back to `v` (as the simulator's car does): stepped every 10 ms along `path`, the
+/// smallest surface distance to the obstacle.
 fn min_separation_braking(path: &[Pose], v: f64, t0: f64, lag: f64, decel: f64, wait: f64, ob: (f64, f64, f64, f64, f64, f64), r: f64) -> f64 {
     let (ox, oy, vx, vy, stamp, or) = ob;
     let t_brake = v / decel;
@@ -122,7 +123,8 @@ fn min_separation_braking(path: &[Pose], v: f64, t0: f64, lag: f64, decel: f64, 
         } else if dt <= lag + wait.max(t_brake) {
             s_rest
         } else {
-            s_rest + v * (dt - lag - wait.max(t_brake))
+            let u = dt - lag - wait.max(t_brake);
+            s_rest + if u < t_brake { 0.5 * decel * u * u } else { v * v / (2.0 * decel) + v * (u - t_brake) }
         }
     };
     let mut best = f64::INFINITY;
@@ -277,4 +279,39 @@ fn a_blocked_corridor_with_nothing_to_wait_for_is_stop() {
         decide(&env, &w, &movers, &ReplanParams::default(), &WindowRepair::default()),
         Decision::Stop { .. }
     ));
+}
+
+#[test]
+fn a_robot_speeding_up_is_not_taken_for_one_crawling_through_a_crossing() {
+    let (env, path) = floor();
+    // Just set off (0.15 m/s, cruise 1 m/s): on its ramp it is past x = 3 by t = 1.9 s. An
+    // obstacle crosses the path at x = 3 at t = 5 s: a robot kept at 0.15 m/s would be
+    // there then (x = 2.75), the real one is 4 m further on.
+    let w = Watched { speed_mps: 0.15, ..watched(&path, 0.0) };
+    let ob = (3.0, 8.5, 0.0, -0.5, 0.0, 0.3);
+    let movers = [obstacle("o", ob.0, ob.1, ob.2, ob.3, ob.4, ob.5)];
+    assert!(min_separation(&path, 0.15, 0.0, ob, 0.3) < 0.0, "at its reported speed the robot meets the obstacle");
+    // Independent judge: the ramp stepped every 10 ms.
+    let ramp = |t: f64| {
+        let (v0, v1, a) = (0.15_f64, 1.0_f64, 1.5_f64);
+        let ta = (v1 - v0) / a;
+        if t < ta {
+            v0 * t + 0.5 * a * t * t
+        } else {
+            (v1 * v1 - v0 * v0) / (2.0 * a) + v1 * (t - ta)
+        }
+    };
+    let mut sep = f64::INFINITY;
+    for k in 0..1500 {
+        let t = k as f64 * 0.01;
+        let (x, y, _) = crate::predict::point_at_arc_length(&path, ramp(t));
+        let (px, py) = (ob.0 + ob.2 * t, ob.1 + ob.3 * t);
+        sep = sep.min((x - px).hypot(y - py) - 0.6);
+    }
+    let params = ReplanParams::default();
+    assert!(sep > params.clearance_margin_m, "the car on its ramp keeps clear ({sep} m)");
+    match decide(&env, &w, &movers, &params, &WindowRepair::default()) {
+        Decision::Clear => {}
+        other => panic!("a robot that is speeding up clears the crossing long before the obstacle comes, got {other:?}"),
+    }
 }

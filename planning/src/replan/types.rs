@@ -3,7 +3,7 @@
 //! search is handed in.
 use crate::collision::Env;
 use crate::geom::Pose;
-use crate::predict::Trajectory;
+use crate::predict::{SpeedUp, Trajectory};
 use crate::search::RobotModel;
 use crate::sensing::Sensor;
 use nomopp_proto::msg::Direction;
@@ -37,6 +37,10 @@ pub struct ReplanParams {
     /// Deceleration assumed of a robot told to wait, m/s²: it comes to rest `v²/2a` past
     /// where the Replan reaches it, and the wait is judged from there. Default 1.5.
     pub brake_decel_mps2: f64,
+    /// Acceleration assumed of a robot that sets off or speeds up to its cruise speed,
+    /// m/s²: it is predicted on that ramp ([`crate::predict::SpeedUp`]), not at the speed
+    /// it happens to report while it speeds up. Default 1.5.
+    pub accel_mps2: f64,
     /// Whether the service predicts an obstacle seen patrolling back and forth on its beat
     /// ([`crate::patrol`]) rather than on its straight line. Default true.
     pub predict_patrols: bool,
@@ -88,6 +92,7 @@ impl Default for ReplanParams {
             clearance_margin_m: 0.1,
             assumed_speed_mps: 1.0,
             brake_decel_mps2: 1.5,
+            accel_mps2: 1.5,
             predict_patrols: true,
             coordination: Coordination::Reactive,
         }
@@ -213,6 +218,26 @@ pub struct RepairProblem<'a> {
 pub trait Repair {
     /// The sub-path from `problem.from` to `problem.to`, or `None`.
     fn repair(&self, env: &Env, problem: &RepairProblem<'_>) -> Option<Vec<Pose>>;
+}
+
+/// The robot's cruise speed: its own when known, else the assumed one.
+pub(crate) fn cruise_speed(w: &Watched<'_>, params: &ReplanParams) -> f64 {
+    if w.cruise_speed_mps > 0.0 {
+        w.cruise_speed_mps
+    } else {
+        params.assumed_speed_mps
+    }
+}
+
+/// How the robot is predicted to drive on from its state: from the speed it reports,
+/// speeding up to its cruise speed (a robot reporting standing still is about to drive).
+pub(crate) fn speed_profile(w: &Watched<'_>, params: &ReplanParams) -> SpeedUp {
+    SpeedUp::from(w.speed_mps, cruise_speed(w, params), params.accel_mps2)
+}
+
+/// How the robot drives once it sets off again from rest (after a wait).
+pub(crate) fn setting_off(w: &Watched<'_>, params: &ReplanParams) -> SpeedUp {
+    SpeedUp::from(0.0, cruise_speed(w, params), params.accel_mps2)
 }
 
 /// The speed the robot is predicted at: its own, or its cruise speed when it reports

@@ -2,7 +2,7 @@
 //! meets no mover, given where the robot comes to rest when told to wait and that it must
 //! not be hit while it stands.
 use super::conflict::BroadPhase;
-use super::types::{effective_speed, Mover, ReplanParams, Watched};
+use super::types::{setting_off, Mover, ReplanParams, Watched};
 use crate::predict::{first_contact, point_at_measured, project_onto_measured, Trajectory};
 
 /// The shortest wait (a multiple of `wait_step_s`, up to the horizon) after which driving
@@ -27,7 +27,8 @@ pub(crate) enum NoWait {
 /// decided when it comes near, with fresher predictions of those movers).
 pub(crate) fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams, s_clear: f64) -> Result<f64, NoWait> {
     let (s0, _, _) = project_onto_measured(w.path, w.arc, w.pose.x, w.pose.y, w.progress_index);
-    let speed = effective_speed(w, params);
+    // After the wait it sets off from rest and speeds up to its cruise speed.
+    let drive = setting_off(w, params);
     let relevant: Vec<&Mover> = movers
         .iter()
         .filter(|m| {
@@ -55,7 +56,7 @@ pub(crate) fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanPara
     // only: a contact near the horizon's end (a robot parked 9 m ahead) would otherwise drop
     // out of the check after any wait and be "cleared" by one wait step after another.
     let s_far = s_clear.max(s_rest);
-    let drive_s = (s_far - s_rest) / speed.max(1e-3);
+    let drive_s = drive.time_for(s_far - s_rest).min(1e6);
     let t_last = (w.stamp + lag + steps as f64 * params.wait_step_s).max(t_rest) + drive_s;
     let stretch = Trajectory::along_measured_until(w.path, w.arc, s0, 0.0, 1.0, keep, s_far - s0);
     let near = BroadPhase::around(stretch.bounds(0.0, s_far - s0), keep, w.stamp, t_last);
@@ -80,7 +81,7 @@ pub(crate) fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanPara
             return Err(if t_hit.is_finite() { NoWait::HitStanding(t_hit) } else { NoWait::NeverClear });
         }
         let t_check = t_go + drive_s;
-        let me = Trajectory::along_measured_until(w.path, w.arc, s_rest, t_go, speed, keep, t_check);
+        let me = Trajectory::speeding_up_until(w.path, w.arc, s_rest, t_go, drive, keep, t_check);
         let hits = |m: &Mover| first_contact(&me, &m.trajectory, t_go, t_check).is_some();
         if relevant.get(last_bad).is_some_and(|m| hits(m)) {
             continue;

@@ -5,7 +5,7 @@ use super::view::WorldView;
 use super::watch::{Hold, Watch};
 use super::Tracker;
 use crate::patrol::{PatrolTrack, Sample};
-use crate::predict::{project_onto_measured, Trajectory};
+use crate::predict::{project_onto_measured, SpeedUp, Trajectory};
 use crate::replan::Mover;
 use nomopp_proto::msg::Obstacle;
 
@@ -195,15 +195,15 @@ impl Tracker {
                     &fallback
                 }
             };
-            let speed = match w.hold {
-                Hold::None if st.speed > 0.05 => st.speed,
-                Hold::None => w.cruise_speed_mps,
-                _ => 0.0,
+            // Driving: from its speed up to its cruise speed; holding: standing.
+            let profile = match w.hold {
+                Hold::None => SpeedUp::from(st.speed, w.cruise_speed_mps, self.params.accel_mps2),
+                _ => SpeedUp::constant(0.0),
             };
             let (s0, _, _) = project_onto_measured(&w.path, &w.arc, st.pose.x, st.pose.y, w.progress_index);
             movers.push(Mover {
                 id: other.clone(),
-                trajectory: Trajectory::along_measured_until(&w.path, &w.arc, s0, st.stamp, speed, w.robot.radius_m, until),
+                trajectory: Trajectory::speeding_up_until(&w.path, &w.arc, s0, st.stamp, profile, w.robot.radius_m, until),
                 needs_sensing: false,
             });
         }
