@@ -150,6 +150,8 @@ fn a_close_crossing_obstacle_makes_the_robot_wait_long_enough() {
     match decide(&env, &w, &movers, &params, &WindowRepair::default()) {
         Decision::Wait { wait_s, conflict } => {
             assert!(conflict.distance_now_m < params.safety_distance_m);
+            // At 1 m/s the car needs 1/1.5 s to come to rest: no wait ends before it has.
+            assert!(wait_s >= 1.0 / params.brake_decel_mps2 - 1e-9, "a {wait_s} s wait ends while the car still rolls");
             // Brake to rest, stand until wait_s, then drive: the independent judge must agree.
             let sep = min_separation_braking(&path, 1.0, 0.0, 0.0, params.brake_decel_mps2, wait_s, ob, 0.3);
             assert!(sep > 0.0, "braking, standing or driving after the wait it meets the obstacle: {sep}");

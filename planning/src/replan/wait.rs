@@ -73,7 +73,13 @@ pub(crate) fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanPara
         .fold(f64::INFINITY, f64::min);
     // The mover that spoiled the last candidate wait is tried first on the next one.
     let mut last_bad = 0usize;
-    for k in 1..=steps {
+    // A wait ends no sooner than the car is at rest (`v / decel` of braking): a shorter one
+    // is a slow-down this model does not describe (the car would set off again from the
+    // speed it had braked to, not from rest at `s_rest`, and be further on, sooner, than
+    // judged here). Told to wait 0.25 s in a crossing, a car braking from 1 m/s was still
+    // rolling into the crossing when the wait ended, and was stopped there.
+    let k_min = ((v / decel) / params.wait_step_s - 1e-9).ceil().max(1.0) as usize;
+    for k in k_min..=steps.max(k_min) {
         let wait = k as f64 * params.wait_step_s;
         // The wait starts when the Replan reaches the robot; it drives on once at rest.
         let t_go = (w.stamp + lag + wait).max(t_rest);
