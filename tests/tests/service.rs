@@ -374,20 +374,39 @@ async fn a_plan_in_flight_keeps_the_map_version_it_started_with() {
     s.max_time_limit_s = 8.0;
     let h = Harness::start(s).await;
     h.put_map("sealed", &sealed_map()).await;
+    // The scenario needs the queued plan still waiting when the map is swapped; on a loaded
+    // machine the blocker can end first. Such an attempt proves nothing either way and is
+    // tried again on a fresh map (three attempts at most, then the test fails).
+    let mut proved = false;
+    for attempt in 0..3 {
+        let (m, ra, rb) = (format!("m{attempt}"), format!("ra{attempt}"), format!("rb{attempt}"));
+        if in_flight_keeps_its_version(&h, &m, &ra, &rb).await {
+            proved = true;
+            break;
+        }
+    }
+    assert!(proved, "in three attempts the plan finished before the swap: the test proved nothing");
+    h.stop().await.unwrap();
+}
+
+/// One attempt of [`a_plan_in_flight_keeps_the_map_version_it_started_with`] on map `m`:
+/// false when the queued plan finished before the swap (nothing shown), else the checks.
+async fn in_flight_keeps_its_version(h: &Harness, m: &str, ra: &str, rb: &str) -> bool {
     let v1_map = open_map(60, 20, 0.5);
-    let v1 = h.put_map("m", &v1_map).await;
+    let v1 = h.put_map(m, &v1_map).await;
     let (st, go) = ((2.0, 5.0, 0.0), (28.0, 5.0, 0.0));
 
     // Occupy the only worker, then queue a plan on m (version 1). The blocker is an RRT for
     // the sealed corner: it never finds a path and tries a Dubins shot of up to 100 m at the
-    // goal from each of up to 50 000 nodes, so it runs into its time limit. (Grid A* was used
+    // goal from each of up to 50 000 nodes, which takes seconds (about 5 s here, alone; its
+    // 8 s limit if slower). (Grid A* was used
     // before: jump point search crosses the open map so fast that, on a loaded machine, it
     // could end before the probe below saw the queue full.) Its 8 s leave room for the
     // probes and the map swap on a machine loaded by other work (3 s did not, once).
     let mut slow = request("sealed", "rrt", (1.0, 1.0, 0.0), (97.5, 97.5, 0.0));
     slow["time_limit_s"] = json!(8.0);
     let blocker = send_plan(&h.client, h.prefix(), "blocker", serde_json::to_vec(&slow).unwrap()).await;
-    let queued = send_plan(&h.client, h.prefix(), "ra", serde_json::to_vec(&request("m", "astar", st, go)).unwrap()).await;
+    let queued = send_plan(&h.client, h.prefix(), ra, serde_json::to_vec(&request(m, "astar", st, go)).unwrap()).await;
     let blocker = tokio::spawn(blocker.reply());
     let queued = tokio::spawn(queued.reply());
     // The service handles queries in order: once a probe sent after them is refused
@@ -403,7 +422,7 @@ async fn a_plan_in_flight_keeps_the_map_version_it_started_with() {
     // Replace m while that plan waits: a wall across the straight line, a gap at the top.
     let mut v2_map = v1_map.clone();
     block(&mut v2_map, 28..32, 0..16);
-    let v2 = h.put_map("m", &v2_map).await;
+    let v2 = h.put_map(m, &v2_map).await;
     assert!(v2 > v1);
     let in_flight_during_swap = !queued.is_finished();
 
@@ -412,13 +431,15 @@ async fn a_plan_in_flight_keeps_the_map_version_it_started_with() {
     assert!(matches!(&blocked, Err(e) if matches!(e.code, ErrorCode::NoPath | ErrorCode::Timeout)), "{blocked:?}");
     check_astar(&v1_map, &old, st, go).expect("valid on version 1");
     assert!(check_astar(&v2_map, &old, st, go).is_err(), "the in-flight plan saw version 2");
-    assert_eq!(h.world.tracked_plan("ra").unwrap().map_version, v1);
-    assert!(in_flight_during_swap, "the plan finished before the swap: the test proved nothing");
+    assert_eq!(h.world.tracked_plan(ra).unwrap().map_version, v1);
+    if !in_flight_during_swap {
+        return false;
+    }
 
-    let new = h.plan("rb", &request("m", "astar", st, go)).await.expect("plan on the new version");
+    let new = h.plan(rb, &request(m, "astar", st, go)).await.expect("plan on the new version");
     check_astar(&v2_map, &new, st, go).expect("valid on version 2");
-    assert_eq!(h.world.tracked_plan("rb").unwrap().map_version, v2);
-    h.stop().await.unwrap();
+    assert_eq!(h.world.tracked_plan(rb).unwrap().map_version, v2);
+    true
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
