@@ -5,8 +5,9 @@ use super::conflict::BroadPhase;
 use super::types::{setting_off, Mover, ReplanParams, Watched};
 use crate::predict::{first_contact, point_at_measured, project_onto_measured, Trajectory};
 
-/// The shortest wait (a multiple of `wait_step_s`, up to the horizon) after which driving
-/// the same path meets none of `movers` within the horizon, with the robot standing still
+/// The shortest wait (a multiple of `wait_step_s`, up to the horizon, and no shorter than
+/// the robot takes to brake to rest) after which driving the same path, setting off from
+/// rest, meets none of `movers` within the horizon, with the robot standing still
 /// meanwhile. `None` if the robot would be hit while standing, or no wait within the
 /// horizon clears the conflict.
 pub fn wait_to_clear(w: &Watched<'_>, movers: &[Mover], params: &ReplanParams) -> Option<f64> {
