@@ -197,18 +197,18 @@ impl Trajectory {
                 if d <= 1e-12 {
                     continue;
                 }
-                // While accelerating, knots at most SPEED_UP_KNOT_M apart along the segment.
-                let left_accelerating = (d_acc - s).max(0.0);
-                let pieces = if left_accelerating > 0.0 { (d.min(left_accelerating) / SPEED_UP_KNOT_M).ceil().max(1.0) as usize } else { 1 };
-                let pieces = if left_accelerating > 0.0 && left_accelerating < d { pieces + 1 } else { pieces };
+                // While accelerating, a knot every SPEED_UP_KNOT_M along the segment (the
+                // first one past the ramp's end included); then the segment's end.
+                let ramp_knots = ((d_acc - s).clamp(0.0, d) / SPEED_UP_KNOT_M).ceil() as usize;
+                let fractions = (1..=ramp_knots).map(|j| (j as f64 * SPEED_UP_KNOT_M / d).min(1.0)).chain(std::iter::once(1.0));
                 let (sx, sy) = (px, py);
-                for k in 1..=pieces {
-                    let f = if k == pieces { 1.0 } else { (k as f64 * SPEED_UP_KNOT_M / d).min(1.0) };
+                for f in fractions {
                     let t = t0 + profile.time_for(s + f * d);
                     if !t.is_finite() {
                         break 'path;
                     }
                     let (x, y) = (sx + f * (p.x - sx), sy + f * (p.y - sy));
+                    // A fraction clamped to the segment's end comes twice: kept once.
                     if knots.last().is_some_and(|l| t <= l.0) {
                         continue;
                     }

@@ -245,10 +245,8 @@ pub(crate) fn setting_off(w: &Watched<'_>, params: &ReplanParams) -> SpeedUp {
 pub(crate) fn effective_speed(w: &Watched<'_>, params: &ReplanParams) -> f64 {
     if w.speed_mps > 0.05 {
         w.speed_mps
-    } else if w.cruise_speed_mps > 0.0 {
-        w.cruise_speed_mps
     } else {
-        params.assumed_speed_mps
+        cruise_speed(w, params)
     }
 }
 
