@@ -317,3 +317,18 @@ fn a_robot_speeding_up_is_not_taken_for_one_crawling_through_a_crossing() {
         other => panic!("a robot that is speeding up clears the crossing long before the obstacle comes, got {other:?}"),
     }
 }
+
+#[test]
+fn a_wait_never_ends_while_the_car_is_still_braking() {
+    let (_env, path) = floor();
+    // Driving at 1 m/s; something fast (1.5 m/s) crosses 1.5 m ahead and is gone within half
+    // a second: the shortest wait that clears it is a 0.25 s step, but braking from 1 m/s
+    // at 1.5 m/s² takes 0.67 s, and a car told to wait less is still rolling when it ends.
+    let ob = (3.5, 6.8, 0.0, -1.5, 0.0, 0.3);
+    let movers = [obstacle("o", ob.0, ob.1, ob.2, ob.3, ob.4, ob.5)];
+    let params = ReplanParams::default();
+    let wait_s = super::wait::wait_to_clear(&watched(&path, 0.0), &movers, &params).expect("a wait clears this crossing");
+    assert!(wait_s >= 1.0 / params.brake_decel_mps2 - 1e-9, "a {wait_s} s wait ends while the car still rolls");
+    // Braking to rest, standing to the end of that wait and setting off: clear of it.
+    assert!(min_separation_braking(&path, 1.0, 0.0, 0.0, params.brake_decel_mps2, wait_s, ob, 0.3) > 0.0);
+}
