@@ -11,10 +11,11 @@
 //! of maps pushes back through zenoh's bounded channel instead of queueing without end.
 use super::settings::Settings;
 use super::stats::Refusal;
-use super::world::{Arrival, MapVersion, World};
+use super::world::{Arrival, Installed, MapVersion, World};
 use nomopp_planning::grid::OccupancyGrid;
 use nomopp_proto::keys;
 use nomopp_proto::validate;
+use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::{watch, Semaphore};
@@ -22,18 +23,28 @@ use zenoh::query::ConsolidationMode;
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::Session;
 
+/// What the blocking part of a map load came to.
+enum Built {
+    Version(MapVersion),
+    Same,
+    Nothing,
+}
+
 /// Shared by the map subscriber, the start-up fetch and the fetch on a missing map.
 #[derive(Debug, Clone)]
 pub(crate) struct MapLoader {
     pub(crate) world: Arc<World>,
     pub(crate) settings: Arc<Settings>,
     pub(crate) builders: Arc<Semaphore>,
+    /// One fetch at a time per missing map id: the requests that find the map missing
+    /// while one fetch for it runs wait for that one instead of fetching it again.
+    missing: Arc<std::sync::Mutex<HashMap<String, Arc<tokio::sync::Mutex<()>>>>>,
 }
 
 impl MapLoader {
     pub(crate) fn new(world: Arc<World>, settings: Arc<Settings>) -> Self {
         let builders = Arc::new(Semaphore::new(settings.map_builders.max(1)));
-        MapLoader { world, settings, builders }
+        MapLoader { world, settings, builders, missing: Arc::default() }
     }
 
     /// Decodes, checks and installs one map payload; returns whether it was installed.
@@ -50,6 +61,7 @@ impl MapLoader {
         let built = match self.builders.clone().acquire_owned().await {
             Ok(permit) => {
                 let limits = *self.world.limits();
+                let world = self.world.clone();
                 let (id, seq) = (map_id.to_string(), ticket.seq);
                 let job = tokio::task::spawn_blocking(move || {
                     let _permit = permit;
@@ -57,33 +69,65 @@ impl MapLoader {
                     drop(bytes);
                     let grid = OccupancyGrid::from_map(&map).map_err(|e| e.to_string())?;
                     drop(map);
-                    Ok::<_, String>(MapVersion::build(id, seq, grid))
+                    // The same grid again: no distance field to build, no version to make.
+                    if world.map(&id).is_some_and(|held| *held.grid == grid) {
+                        return Ok::<_, String>(None);
+                    }
+                    Ok(Some(MapVersion::build(id, seq, grid)))
                 });
                 match job.await {
-                    Ok(Ok(v)) => Some(v),
+                    Ok(Ok(Some(v))) => Built::Version(v),
+                    Ok(Ok(None)) => Built::Same,
                     Ok(Err(reason)) => {
                         refusals.refuse(Refusal::Invalid, &key, &format!("{reason} (the last good version is kept)"));
-                        None
+                        Built::Nothing
                     }
                     Err(e) => {
                         tracing::error!(map_id, error = %e, "map build failed");
-                        None
+                        Built::Nothing
                     }
                 }
             }
-            Err(_) => None,
+            Err(_) => Built::Nothing,
         };
-        let ok = built.is_some();
-        match self.world.map_built(&ticket, built) {
-            Ok(()) if ok => {
+        let installed = match built {
+            Built::Version(v) => self.world.map_built(&ticket, Some(v)),
+            Built::Same => Ok(self.world.map_unchanged(&ticket)),
+            Built::Nothing => self.world.map_built(&ticket, None),
+        };
+        match installed {
+            Ok(Installed::New) => {
                 tracing::info!(map_id, version = ticket.seq, "map installed");
                 true
             }
-            Ok(()) => false,
+            Ok(Installed::Same) => {
+                tracing::info!(map_id, version = ?self.world.map_version(map_id), "map unchanged: the installed version is kept");
+                true
+            }
+            Ok(Installed::Nothing) => false,
             Err(e) => {
                 refusals.refuse(e.reason(), &key, &format!("version {}: {e}", ticket.seq));
                 false
             }
+        }
+    }
+
+    /// Fetches a map a request found missing from its publisher, unless it arrived
+    /// meanwhile. Concurrent calls for one id make one fetch: a fleet's first plan requests
+    /// all come before its map (the map is large, the requests small), and each fetching
+    /// and building it again put every plan behind forty builds of its distance field.
+    pub(crate) async fn fetch_missing(&self, session: &Session, map_id: &str) {
+        let lock = self.missing.lock().unwrap_or_else(|p| p.into_inner()).entry(map_id.to_string()).or_default().clone();
+        {
+            let _one = lock.lock().await;
+            if self.world.map(map_id).is_none() {
+                self.fetch(session, &keys::map(&self.settings.prefix, map_id)).await;
+            }
+        }
+        // The last one out removes the entry, so junk ids leave nothing behind.
+        let mut locks = self.missing.lock().unwrap_or_else(|p| p.into_inner());
+        if Arc::strong_count(&lock) == 2 {
+            locks.remove(map_id);
         }
     }
 

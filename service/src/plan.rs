@@ -226,8 +226,7 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
         Some(m) => m,
         None => {
             // Not held: ask the map's publisher (late-joiner queryable) once before giving up.
-            let key = keys::map(&ctx.settings.prefix, &req.map_id);
-            ctx.loader.fetch(&ctx.session, &key).await;
+            ctx.loader.fetch_missing(&ctx.session, &req.map_id).await;
             ctx.world.map(&req.map_id).ok_or_else(|| {
                 Error::new(ErrorCode::UnknownMap, format!("map {:?} is not held by this planner", req.map_id))
             })?

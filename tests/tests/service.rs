@@ -13,6 +13,7 @@ use nomopp_planning::path_check::{check_path, check_path_with_directions, PathCo
 use nomopp_planning::search::RobotModel;
 use nomopp_net::MapPublisher;
 use serde_json::json;
+use std::sync::Arc;
 use std::time::Duration;
 use zenoh::bytes::Encoding;
 use zenoh::sample::SampleKind;
@@ -469,8 +470,11 @@ async fn a_late_joining_service_gets_maps_from_their_publishers() {
     .await
     .unwrap();
     let body = serde_json::to_vec(&map).unwrap();
+    let asked = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let counter = asked.clone();
     let answer = tokio::spawn(async move {
         while let Ok(q) = quiet.recv_async().await {
+            counter.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
             q.reply(q.key_expr().clone(), body.clone()).encoding(Encoding::APPLICATION_JSON).await.unwrap();
         }
     });
@@ -487,8 +491,19 @@ async fn a_late_joining_service_gets_maps_from_their_publishers() {
         }
     })
     .await;
-    let resp = h.plan("r1", &request("quiet", "astar", (1.0, 1.0, 0.0), (9.0, 1.0, 0.0))).await.expect("fetched on miss");
-    check_astar(&map, &resp, (1.0, 1.0, 0.0), (9.0, 1.0, 0.0)).unwrap();
+    // Eight requests naming it at once (a fleet's first plans, sent before its map arrives):
+    // all are answered from one fetch, and the map is installed once.
+    let asked_before = asked.load(std::sync::atomic::Ordering::SeqCst);
+    let mut sent = Vec::new();
+    for i in 0..8 {
+        let body = serde_json::to_vec(&request("quiet", "astar", (1.0, 1.0, 0.0), (9.0, 1.0, 0.0))).unwrap();
+        sent.push(send_plan(&h.client, h.prefix(), &format!("q{i}"), body).await);
+    }
+    for plan in sent {
+        let resp = plan.reply().await.expect("fetched on miss");
+        check_astar(&map, &resp, (1.0, 1.0, 0.0), (9.0, 1.0, 0.0)).unwrap();
+    }
+    assert_eq!(asked.load(std::sync::atomic::Ordering::SeqCst) - asked_before, 1, "each request fetched the missing map again");
     answer.abort();
 
     // A new version from the publisher reaches the running service by the ordinary put.

@@ -14,6 +14,17 @@ pub struct MapTicket {
     pub seq: u64,
 }
 
+/// What a built map payload came to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Installed {
+    /// A new version, now current.
+    New,
+    /// The same grid as the current version, which stays (with its version number).
+    Same,
+    /// Nothing: the payload was refused, the last good version is kept.
+    Nothing,
+}
+
 #[derive(Debug, Default)]
 pub(super) struct MapSlot {
     /// The newest arrival sequence installed (0: none).
@@ -41,32 +52,54 @@ impl World {
 
     /// Installs a built version (or, with `None`, records that the payload was refused).
     /// A version older than the one installed is dropped; so is any build for an id deleted
-    /// since its arrival.
+    /// since its arrival. A grid equal to the installed one (a publisher putting its map
+    /// again, a late joiner's fetch crossing the put) keeps the installed version: nothing
+    /// changed, so no version, no trigger and no re-check of the tracked plans.
     ///
     /// # Errors
     /// [`Refused::Superseded`] when a newer version is installed already or the map was
     /// deleted meanwhile (the build is dropped).
-    pub fn map_built(&self, ticket: &MapTicket, built: Option<MapVersion>) -> Result<(), Refused> {
+    pub fn map_built(&self, ticket: &MapTicket, built: Option<MapVersion>) -> Result<Installed, Refused> {
         let mut s = self.lock();
         let Some(slot) = s.maps.get_mut(&ticket.map_id) else { return Err(Refused::Superseded) };
         slot.pending = slot.pending.saturating_sub(1);
         let result = match built {
             Some(v) if ticket.seq > slot.installed_seq => {
                 slot.installed_seq = ticket.seq;
-                slot.current = Some(Arc::new(v));
-                Ok(())
+                if slot.current.as_ref().is_some_and(|c| c.grid == v.grid) {
+                    Ok(Installed::Same)
+                } else {
+                    slot.current = Some(Arc::new(v));
+                    Ok(Installed::New)
+                }
             }
             Some(_) => Err(Refused::Superseded),
-            None => Ok(()),
+            None => Ok(Installed::Nothing),
         };
         if slot.current.is_none() && slot.pending == 0 {
             s.maps.remove(&ticket.map_id);
         }
         drop(s);
-        if result.is_ok() {
+        if result == Ok(Installed::New) {
             self.changed(Trigger::Map(ticket.map_id.clone()));
         }
         result
+    }
+
+    /// Records that a payload's grid equals the installed version's, found before building
+    /// it (the build is skipped): like [`World::map_built`] with that version.
+    pub fn map_unchanged(&self, ticket: &MapTicket) -> Installed {
+        let mut s = self.lock();
+        let Some(slot) = s.maps.get_mut(&ticket.map_id) else { return Installed::Nothing };
+        slot.pending = slot.pending.saturating_sub(1);
+        if ticket.seq > slot.installed_seq && slot.current.is_some() {
+            slot.installed_seq = ticket.seq;
+            return Installed::Same;
+        }
+        if slot.current.is_none() && slot.pending == 0 {
+            s.maps.remove(&ticket.map_id);
+        }
+        Installed::Nothing
     }
 
     /// Removes a map (a delete on `{p}/maps/{id}`). Builds in flight for it are dropped when

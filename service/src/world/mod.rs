@@ -43,7 +43,7 @@ mod tracked;
 
 pub use lifetimes::{Expired, Lifetimes};
 use maps::MapSlot;
-pub use maps::MapTicket;
+pub use maps::{Installed, MapTicket};
 use obstacles::ObstacleEntry;
 use robots::RobotEntry;
 pub use robots::{Arrival, RobotRecord};
@@ -226,9 +226,35 @@ mod tests {
         assert_eq!(w.map_version("m"), Some(t2.seq));
         // A reader keeps its Arc across a replacement.
         let t3 = w.map_arriving("m").unwrap();
-        w.map_built(&t3, Some(MapVersion::build("m".into(), t3.seq, grid()))).unwrap();
+        let other = OccupancyGrid::free(4, 4, 0.5, (0.0, 0.0)).unwrap();
+        assert_eq!(w.map_built(&t3, Some(MapVersion::build("m".into(), t3.seq, other))), Ok(Installed::New));
         assert_eq!(held.version, t2.seq);
         assert_eq!(w.map_version("m"), Some(t3.seq));
+    }
+
+    #[test]
+    fn the_same_grid_again_keeps_its_version_and_changes_nothing() {
+        let w = World::new(Limits::default());
+        let triggers = Arc::new(Mutex::new(Vec::new()));
+        let seen = triggers.clone();
+        w.attach_tracker(Arc::new(move |t| seen.lock().unwrap().push(t)));
+        let t1 = w.map_arriving("m").unwrap();
+        assert_eq!(w.map_built(&t1, Some(MapVersion::build("m".into(), t1.seq, grid()))), Ok(Installed::New));
+        // Built again (a put crossing a fetch): the installed version stays, no trigger.
+        let t2 = w.map_arriving("m").unwrap();
+        assert_eq!(w.map_built(&t2, Some(MapVersion::build("m".into(), t2.seq, grid()))), Ok(Installed::Same));
+        // Found equal before building.
+        let t3 = w.map_arriving("m").unwrap();
+        assert_eq!(w.map_unchanged(&t3), Installed::Same);
+        assert_eq!(w.map_version("m"), Some(t1.seq));
+        assert_eq!(*triggers.lock().unwrap(), vec![Trigger::Map("m".into())]);
+        // An older payload that arrived before the same one is still superseded by it.
+        let t4 = w.map_arriving("m").unwrap();
+        let t5 = w.map_arriving("m").unwrap();
+        assert_eq!(w.map_unchanged(&t5), Installed::Same);
+        let other = OccupancyGrid::free(4, 4, 0.5, (0.0, 0.0)).unwrap();
+        assert_eq!(w.map_built(&t4, Some(MapVersion::build("m".into(), t4.seq, other))), Err(Refused::Superseded));
+        assert_eq!(w.map_version("m"), Some(t1.seq));
     }
 
     #[test]
