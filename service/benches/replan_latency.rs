@@ -12,9 +12,13 @@
 //! (the target: p99 at most 5 ms) runs 30 s of wall time, the others 10 s; a first 3 s at 10 Hz (all
 //! robots starting at once) is not reported.
 //!
+//! Before the run it prints the planning time of the tracked plans (asked one after another,
+//! each against the robots tracked before it).
+//!
 //! `cargo bench -p nomopp-service --bench replan_latency`; the fleet and the coordination can
 //! be changed with `NOMOPP_BENCH_ROBOTS` (default 20), `NOMOPP_BENCH_OBSTACLES` (default 50)
-//! and `NOMOPP_BENCH_COORDINATION` (`schedule`, the default, or `reactive`).
+//! and `NOMOPP_BENCH_COORDINATION` (`schedule`, the default, or `reactive`);
+//! `NOMOPP_BENCH_ONLY_10HZ=1` runs the 10 Hz row only (`bench/fleet/scaling.sh`).
 use nomopp_proto::keys;
 use nomopp_proto::msg::{Obstacle, PlanRequest, PlanResponse, PlannerKind, Pose, Replan, ReplanAction, RobotParams, RobotState};
 use nomopp_planning::grid::generate;
@@ -118,6 +122,7 @@ async fn main() {
         }
     };
     let mut robots: Vec<(String, PlanResponse)> = Vec::new();
+    let mut plan_s: Vec<f32> = Vec::new();
     let mut tries = 0;
     while robots.len() < n_robots && tries < 10 * n_robots.max(20) {
         tries += 1;
@@ -138,10 +143,13 @@ async fn main() {
             seed: None,
         };
         if let Some(p) = plan(&session, &prefix, &id, &req).await {
+            plan_s.push(p.planning_time_s as f32);
             robots.push((id, p));
         }
     }
     println!("robots tracked: {} (of {tries} tries)", robots.len());
+    // Plans are asked one after another, each against the fleet tracked so far.
+    println!("plan time (tracked plans, one at a time): p50 {:.2} ms, p99 {:.2} ms", pct(&mut plan_s.clone(), 0.5), pct(&mut plan_s, 0.99));
     let obstacles: Vec<(f64, f64, f64, f64)> = (0..n_obstacles)
         .map(|_| {
             let p = free_pose(&mut rng);
@@ -163,7 +171,9 @@ async fn main() {
     );
     // One world clock across the rates: stamps never go back (the service refuses stale ones).
     let mut t_base = 0.0;
-    for (rate_hz, run_s, report) in [(10.0, 3.0, false), (10.0, 30.0, true), (20.0, 10.0, true), (50.0, 10.0, true), (100.0, 10.0, true)] {
+    let rows = [(10.0, 3.0, false), (10.0, 30.0, true), (20.0, 10.0, true), (50.0, 10.0, true), (100.0, 10.0, true)];
+    let rows = if std::env::var("NOMOPP_BENCH_ONLY_10HZ").is_ok_and(|v| v == "1") { &rows[..2] } else { &rows[..] };
+    for &(rate_hz, run_s, report) in rows {
         let _ = world.stats().tracker.take();
         let mut decide_s: Vec<f32> = Vec::new();
         let t_start = Instant::now();
