@@ -9,9 +9,11 @@
 # Every 30 s it samples the service's resident memory (VmRSS) and thread count from
 # /proc/PID/status and the allocator's heap in use and free from `planner-service status
 # --json` (field memory); every 60 s the Replan latency p99 (field replan_latency_ms.p99).
-# It writes a CSV and prints the growth after warm-up (SOAK_WARMUP_MIN, default 2 min):
-# first and last sample after warm-up, their difference, the maximum, a least-squares slope
-# in MB per hour, and the heap in use and free.
+# It writes a CSV and prints, with bench/longrun/soak_summary.py, the growth after warm-up
+# (SOAK_WARMUP_MIN, default 2 min): the mean of the first and of the last SOAK_WINDOW_MIN
+# minutes (default 5) after it, the mean per window from the start (where the warm-up ends
+# can be seen), the first and last sample, the maximum, a least-squares slope in MB per
+# hour, and the heap in use and free.
 #
 # Env: SOAK_MINUTES, SOAK_WARMUP_MIN, SOAK_OUT (folder, default bench/longrun/out),
 # SOAK_PORT (default a free one), SOAK_NO_BUILD=1 (use the binaries already built),
@@ -96,31 +98,7 @@ for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
 wait "${pids[@]}" 2>/dev/null || true
 pids=()
 
-python3 - "$CSV" "$WARMUP_MIN" <<'PY'
-import csv, sys
-rows = [r for r in csv.DictReader(open(sys.argv[1]))]
-warm = float(sys.argv[2]) * 60
-after = [r for r in rows if float(r["t_s"]) >= warm] or rows
-t = [float(r["t_s"]) for r in after]
-m = [int(r["rss_kb"]) / 1024 for r in after]
-th = [int(r["threads"]) for r in after]
-p99 = [float(r["replan_p99_ms"]) for r in after if r["replan_p99_ms"]]
-n = len(t)
-slope = 0.0
-if n > 1:
-    mt, mm = sum(t) / n, sum(m) / n
-    den = sum((x - mt) ** 2 for x in t)
-    slope = sum((x - mt) * (y - mm) for x, y in zip(t, m)) / den * 3600 if den else 0.0
-print(f"samples after {warm/60:.0f} min warm-up: {n} over {t[-1]-t[0]:.0f} s")
-print(f"RSS MB: first {m[0]:.1f}, last {m[-1]:.1f}, growth {m[-1]-m[0]:+.1f}, max {max(m):.1f}, slope {slope:+.1f} MB/h")
-print(f"threads: first {th[0]}, last {th[-1]}, max {max(th)}")
-if p99:
-    print(f"Replan p99 ms per minute: first {p99[0]:.1f}, last {p99[-1]:.1f}, max {max(p99):.1f}")
-use = [int(r["heap_in_use_kb"]) / 1024 for r in after if r.get("heap_in_use_kb")]
-free = [int(r["heap_free_kb"]) / 1024 for r in after if r.get("heap_free_kb")]
-if use and free:
-    print(f"heap in use MB: first {use[0]:.1f}, last {use[-1]:.1f}, max {max(use):.1f}; free MB: first {free[0]:.1f}, last {free[-1]:.1f}, max {max(free):.1f}")
-PY
+python3 "$ROOT/bench/longrun/soak_summary.py" "$CSV" "$WARMUP_MIN" "${SOAK_WINDOW_MIN:-5}"
 fleet_runs=$(grep -c "^scenario fleet" "$OUT/sim-fleet-$STAMP.log" || true)
 churn_runs=$(grep -c "^scenario complex-maze" "$OUT/sim-churn-$STAMP.log" || true)
 echo "fleet runs: $fleet_runs, churn runs: $churn_runs; CSV: $CSV"
