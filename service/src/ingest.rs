@@ -63,6 +63,7 @@ impl MapLoader {
                 let limits = *self.world.limits();
                 let world = self.world.clone();
                 let (id, seq) = (map_id.to_string(), ticket.seq);
+                let same = ticket.clone();
                 let job = tokio::task::spawn_blocking(move || {
                     let _permit = permit;
                     let map = validate::decode_map(&bytes, &limits).map_err(|e| e.message)?;
@@ -70,7 +71,7 @@ impl MapLoader {
                     let grid = OccupancyGrid::from_map(&map).map_err(|e| e.to_string())?;
                     drop(map);
                     // The same grid again: no distance field to build, no version to make.
-                    if world.map(&id).is_some_and(|held| *held.grid == grid) {
+                    if world.map_unchanged(&same, &grid) {
                         return Ok::<_, String>(None);
                     }
                     Ok(Some(MapVersion::build(id, seq, grid)))
@@ -92,7 +93,7 @@ impl MapLoader {
         };
         let installed = match built {
             Built::Version(v) => self.world.map_built(&ticket, Some(v)),
-            Built::Same => Ok(self.world.map_unchanged(&ticket)),
+            Built::Same => Ok(Installed::Same),
             Built::Nothing => self.world.map_built(&ticket, None),
         };
         match installed {

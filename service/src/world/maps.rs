@@ -1,6 +1,7 @@
 //! Map versions: a ticket taken in arrival order before the slow decode, the built version
 //! installed unless a newer one is already, and the lookups.
 use super::{MapVersion, Refused, World};
+use nomopp_planning::grid::OccupancyGrid;
 use nomopp_planning::supervise::Trigger;
 use std::sync::Arc;
 
@@ -86,20 +87,21 @@ impl World {
         result
     }
 
-    /// Records that a payload's grid equals the installed version's, found before building
-    /// it (the build is skipped): like [`World::map_built`] with that version.
-    pub fn map_unchanged(&self, ticket: &MapTicket) -> Installed {
+    /// Takes a payload whose grid equals the installed version's without building it: the
+    /// installed version stays, as [`World::map_built`] would keep it for an equal grid.
+    /// Compared and recorded under one lock, so a different version installed meanwhile
+    /// cannot be taken for this payload. Returns false, changing nothing, when no version is
+    /// installed, the grids differ or a newer payload was installed already: the payload is
+    /// then built and handed to [`World::map_built`].
+    pub fn map_unchanged(&self, ticket: &MapTicket, grid: &OccupancyGrid) -> bool {
         let mut s = self.lock();
-        let Some(slot) = s.maps.get_mut(&ticket.map_id) else { return Installed::Nothing };
+        let Some(slot) = s.maps.get_mut(&ticket.map_id) else { return false };
+        if ticket.seq <= slot.installed_seq || !slot.current.as_ref().is_some_and(|c| *c.grid == *grid) {
+            return false;
+        }
         slot.pending = slot.pending.saturating_sub(1);
-        if ticket.seq > slot.installed_seq && slot.current.is_some() {
-            slot.installed_seq = ticket.seq;
-            return Installed::Same;
-        }
-        if slot.current.is_none() && slot.pending == 0 {
-            s.maps.remove(&ticket.map_id);
-        }
-        Installed::Nothing
+        slot.installed_seq = ticket.seq;
+        true
     }
 
     /// Removes a map (a delete on `{p}/maps/{id}`). Builds in flight for it are dropped when

@@ -245,16 +245,26 @@ mod tests {
         assert_eq!(w.map_built(&t2, Some(MapVersion::build("m".into(), t2.seq, grid()))), Ok(Installed::Same));
         // Found equal before building.
         let t3 = w.map_arriving("m").unwrap();
-        assert_eq!(w.map_unchanged(&t3), Installed::Same);
+        assert!(w.map_unchanged(&t3, &grid()));
         assert_eq!(w.map_version("m"), Some(t1.seq));
         assert_eq!(*triggers.lock().unwrap(), vec![Trigger::Map("m".into())]);
         // An older payload that arrived before the same one is still superseded by it.
+        let other = OccupancyGrid::free(4, 4, 0.5, (0.0, 0.0)).unwrap();
         let t4 = w.map_arriving("m").unwrap();
         let t5 = w.map_arriving("m").unwrap();
-        assert_eq!(w.map_unchanged(&t5), Installed::Same);
-        let other = OccupancyGrid::free(4, 4, 0.5, (0.0, 0.0)).unwrap();
-        assert_eq!(w.map_built(&t4, Some(MapVersion::build("m".into(), t4.seq, other))), Err(Refused::Superseded));
+        assert!(!w.map_unchanged(&t5, &other), "a different grid is built, not taken as the same");
+        assert!(w.map_unchanged(&t5, &grid()));
+        assert_eq!(w.map_built(&t4, Some(MapVersion::build("m".into(), t4.seq, other.clone()))), Err(Refused::Superseded));
         assert_eq!(w.map_version("m"), Some(t1.seq));
+        // A different grid arrives, then the held one again; the different one is installed
+        // first. The later payload is not the same as what is held any more: it is built
+        // and becomes current, as the last put.
+        let t6 = w.map_arriving("m").unwrap();
+        let t7 = w.map_arriving("m").unwrap();
+        assert_eq!(w.map_built(&t6, Some(MapVersion::build("m".into(), t6.seq, other.clone()))), Ok(Installed::New));
+        assert!(!w.map_unchanged(&t7, &grid()));
+        assert_eq!(w.map_built(&t7, Some(MapVersion::build("m".into(), t7.seq, grid()))), Ok(Installed::New));
+        assert_eq!(*w.map("m").unwrap().grid, grid());
     }
 
     #[test]
