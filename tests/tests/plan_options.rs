@@ -115,7 +115,11 @@ async fn quality_and_goal_options_are_honoured_over_the_wire() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn best_effort_answers_a_partial_path_instead_of_a_timeout() {
-    let h = Harness::start(settings("best-effort")).await;
+    // The last plan asks for 20 s to be sure to finish: the service's ceiling (5 s by
+    // default) would cut it on a machine busy enough, and a cut plan is partial.
+    let mut s = settings("best-effort");
+    s.max_time_limit_s = 30.0;
+    let h = Harness::start(s).await;
     let map = big_map();
     h.put_map("big", &map).await;
     let g = grid(&map);
