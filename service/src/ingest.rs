@@ -23,13 +23,6 @@ use zenoh::query::ConsolidationMode;
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::Session;
 
-/// What the blocking part of a map load came to.
-enum Built {
-    Version(MapVersion),
-    Same,
-    Nothing,
-}
-
 /// Shared by the map subscriber, the start-up fetch and the fetch on a missing map.
 #[derive(Debug, Clone)]
 pub(crate) struct MapLoader {
@@ -58,7 +51,7 @@ impl MapLoader {
                 return false;
             }
         };
-        let built = match self.builders.clone().acquire_owned().await {
+        let installed = match self.builders.clone().acquire_owned().await {
             Ok(permit) => {
                 let limits = *self.world.limits();
                 let world = self.world.clone();
@@ -77,24 +70,19 @@ impl MapLoader {
                     Ok(Some(MapVersion::build(id, seq, grid)))
                 });
                 match job.await {
-                    Ok(Ok(Some(v))) => Built::Version(v),
-                    Ok(Ok(None)) => Built::Same,
+                    Ok(Ok(Some(v))) => self.world.map_built(&ticket, Some(v)),
+                    Ok(Ok(None)) => Ok(Installed::Same),
                     Ok(Err(reason)) => {
                         refusals.refuse(Refusal::Invalid, &key, &format!("{reason} (the last good version is kept)"));
-                        Built::Nothing
+                        self.world.map_built(&ticket, None)
                     }
                     Err(e) => {
                         tracing::error!(map_id, error = %e, "map build failed");
-                        Built::Nothing
+                        self.world.map_built(&ticket, None)
                     }
                 }
             }
-            Err(_) => Built::Nothing,
-        };
-        let installed = match built {
-            Built::Version(v) => self.world.map_built(&ticket, Some(v)),
-            Built::Same => Ok(Installed::Same),
-            Built::Nothing => self.world.map_built(&ticket, None),
+            Err(_) => self.world.map_built(&ticket, None),
         };
         match installed {
             Ok(Installed::New) => {
