@@ -225,6 +225,38 @@ impl Trajectory {
         Trajectory { knots, v_before: (0.0, 0.0), v_after: (0.0, 0.0), radius }
     }
 
+    /// A robot seen at `(x, y)` at `t0`, at arc length `s0` of `path` (with its
+    /// [`cumulative_arc`]) and rolling at `v0`, braking at `decel_mps2` along the path to
+    /// rest, then standing there. A robot told to wait or stop is not where it stands when
+    /// the order goes out: at 1 m/s and 1.5 m/s² it rolls another 0.33 m, and a robot that
+    /// took it for standing at its last pose drove into that third of a metre. The knots
+    /// follow the path from the robot's own pose (the path's displacement from `s0`, so a
+    /// car beside its path brakes beside it), at most [`SPEED_UP_KNOT_M`] apart.
+    #[allow(clippy::too_many_arguments)]
+    pub fn braking_along(path: &[Pose], arc: &[f64], s0: f64, (x, y): (f64, f64), t0: f64, v0: f64, decel_mps2: f64, radius: f64) -> Self {
+        let v0 = v0.max(0.0);
+        if path.len() < 2 || v0 <= 1e-9 || decel_mps2 <= 0.0 || !v0.is_finite() {
+            return Trajectory { knots: vec![(t0, x, y)], v_before: (0.0, 0.0), v_after: (0.0, 0.0), radius };
+        }
+        let total = arc.last().copied().unwrap_or(0.0);
+        let stop = (v0 * v0 / (2.0 * decel_mps2)).min((total - s0).max(0.0));
+        let n = ((stop / SPEED_UP_KNOT_M).ceil() as usize).max(1);
+        let (bx, by, _) = point_at_measured(path, arc, s0);
+        let mut knots = Vec::with_capacity(n + 1);
+        knots.push((t0, x, y));
+        for j in 1..=n {
+            let d = stop * j as f64 / n as f64;
+            // d = v0 t - a t^2 / 2, the earlier root.
+            let t = t0 + (v0 - (v0 * v0 - 2.0 * decel_mps2 * d).max(0.0).sqrt()) / decel_mps2;
+            let (px, py, _) = point_at_measured(path, arc, s0 + d);
+            if knots.last().is_some_and(|l: &(f64, f64, f64)| t <= l.0) {
+                continue;
+            }
+            knots.push((t, x + px - bx, y + py - by));
+        }
+        Trajectory { knots, v_before: (0.0, 0.0), v_after: (0.0, 0.0), radius }
+    }
+
     /// A disc through `(t, x, y)` knots, standing still before the first and after the
     /// last. `None` unless there is at least one knot, all finite, strictly increasing in `t`
     /// (a knot at the same time as the one before it is dropped).
@@ -548,6 +580,42 @@ mod tests {
         let ps = lin.pieces(1.0, 3.0);
         assert_eq!(ps.len(), 1);
         assert_eq!(ps[0].p0, (-4.0, 0.0));
+    }
+
+    #[test]
+    fn a_braking_robot_rolls_to_rest_along_its_path_from_its_own_pose() {
+        // Judge: the stepped car, v(t) = v0 - a t until rest, its arc length summed in small steps.
+        let mut path: Vec<Pose> = (0..=4).map(|i| Pose::new(i as f64 * 0.1, 0.0, 0.0)).collect();
+        path.extend((1..=20).map(|i| Pose::new(0.4, i as f64 * 0.1, 1.57)));
+        let arc = cumulative_arc(&path);
+        let (v0, a, t0) = (1.0, 1.5, 10.0);
+        // Seen 5 cm beside its path, at arc length 0.2.
+        let tr = Trajectory::braking_along(&path, &arc, 0.2, (0.2, 0.05), t0, v0, a, 0.3);
+        assert_eq!(tr.position(t0), (0.2, 0.05));
+        let (mut s, mut v, dt) = (0.2, v0, 1e-5);
+        let mut t = t0;
+        while t < t0 + 1.5 {
+            let (px, py, _) = point_at_measured(&path, &arc, s);
+            let (qx, qy) = tr.position(t);
+            // A knot every 0.25 m: the chord runs off the decelerating car by at most
+            // a dt^2 / 8 (and cuts the path's corner by a little more).
+            assert!((px - qx).hypot(py + 0.05 - qy) < 0.06, "t {t}: car ({px}, {}) predicted ({qx}, {qy})", py + 0.05);
+            s += v * dt;
+            v = (v - a * dt).max(0.0);
+            t += dt;
+        }
+        // At rest 1/3 m on, from 2/3 s on, and standing there for good.
+        let rest = tr.position(t0 + 100.0);
+        let (px, py, _) = point_at_measured(&path, &arc, 0.2 + 1.0 / 3.0);
+        assert!((rest.0 - px).abs() < 1e-9 && (rest.1 - 0.05 - py).abs() < 1e-9, "{rest:?}");
+        assert!((tr.end_time() - (t0 + 2.0 / 3.0)).abs() < 1e-9);
+        // At rest already, or without a path: it stands where it was seen.
+        for still in [Trajectory::braking_along(&path, &arc, 0.2, (0.2, 0.05), t0, 0.0, a, 0.3), Trajectory::braking_along(&[], &[], 0.0, (1.0, 2.0), t0, v0, a, 0.3)] {
+            assert_eq!(still.position(t0), still.position(t0 + 5.0));
+        }
+        // Near the path's end it stops at the end.
+        let end = Trajectory::braking_along(&path, &arc, arc[arc.len() - 1] - 0.1, (0.4, 1.9), t0, v0, a, 0.3);
+        assert!((end.position(t0 + 10.0).1 - 2.0).abs() < 1e-9);
     }
 
     #[test]

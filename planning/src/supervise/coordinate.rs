@@ -77,6 +77,14 @@ impl Tracker {
             Hold::Waiting(until) if !watch.waiting_for.as_ref().is_some_and(|w| w.scheduled) => until.max(state.stamp),
             _ => state.stamp,
         };
+        // Holding but still rolling: it brakes to rest along its path first, and its
+        // itinerary goes on from there.
+        let decel = self.params.brake_decel_mps2;
+        let braking = (!matches!(watch.hold, Hold::None) && state.speed.abs() > 0.05 && decel > 0.0).then(|| self.held(watch, state));
+        let (s0, t0) = match &braking {
+            Some(b) => ((s0 + state.speed * state.speed / (2.0 * decel)).min(total.max(s0)), t0.max(b.end_time())),
+            None => (s0, t0),
+        };
         let speed = if matches!(watch.hold, Hold::None) { state.speed.max(0.0) } else { 0.0 };
         let me = crate::schedule::Mover {
             radius_m: radius,
@@ -93,8 +101,9 @@ impl Tracker {
             match time_along(&watch.path, &watch.arc, s0, t0, &me, &refs) {
                 Ok(mut timed) => {
                     if t0 > state.stamp {
-                        // Standing until its obstacle wait ends: the itinerary starts with that.
-                        let mut knots = vec![(state.stamp, state.pose.x, state.pose.y)];
+                        // Braking to rest, or standing until its obstacle wait ends: the
+                        // itinerary starts with that.
+                        let mut knots = braking.as_ref().map_or_else(|| vec![(state.stamp, state.pose.x, state.pose.y)], |b| b.knots().to_vec());
                         knots.extend_from_slice(timed.trajectory.knots());
                         timed.trajectory = Trajectory::from_knots(knots, radius).unwrap_or(timed.trajectory);
                     }
@@ -172,14 +181,16 @@ impl Tracker {
             }
             let Some(st) = world.robot_state(other) else { continue };
             let radius = nomopp_proto::msg::RobotParams::radius_m(&plan.robot);
-            let standing = |movers: &mut Vec<Mover>| {
-                movers.push(Mover { id: other.clone(), trajectory: Trajectory::stationary(st.pose.x, st.pose.y, radius), needs_sensing: false });
-            };
             if self.is_silent(other) {
-                standing(&mut movers);
+                movers.push(Mover { id: other.clone(), trajectory: Trajectory::stationary(st.pose.x, st.pose.y, radius), needs_sensing: false });
                 continue;
             }
             let w = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id);
+            // Holding: braking to rest where it is (standing, when not watched).
+            let standing = |movers: &mut Vec<Mover>| {
+                let trajectory = w.map_or_else(|| Trajectory::stationary(st.pose.x, st.pose.y, radius), |w| self.held(w, &st));
+                movers.push(Mover { id: other.clone(), trajectory, needs_sensing: false });
+            };
             let holding = w.is_some_and(|w| !matches!(w.hold, Hold::None) && !w.waiting_for.as_ref().is_some_and(|f| f.scheduled));
             if self.schedule.gives_way(id, other) {
                 if off {

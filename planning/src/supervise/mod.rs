@@ -103,6 +103,9 @@ pub struct Tracker {
     promotions: u64,
     /// Waiting cycles broken.
     cycles_broken: u64,
+    /// Each driving robot's predicted trajectory, made once per state and shared by every
+    /// robot that yields to it ([`movers::Predicted`]).
+    predicted: std::cell::RefCell<HashMap<String, movers::Predicted>>,
 }
 
 impl Tracker {
@@ -120,6 +123,7 @@ impl Tracker {
             schedule: Schedule::default(),
             promotions: 0,
             cycles_broken: 0,
+            predicted: std::cell::RefCell::new(HashMap::new()),
         }
     }
 
@@ -136,6 +140,7 @@ impl Tracker {
         let Some(plan) = world.tracked_plan(robot_id) else {
             self.watches.remove(robot_id);
             self.clocks.remove(robot_id);
+            self.predicted.get_mut().remove(robot_id);
             self.schedule.remove(robot_id);
             return false;
         };

@@ -7,7 +7,7 @@ use super::Tracker;
 use crate::patrol::{PatrolTrack, Sample};
 use crate::predict::{project_onto_measured, SpeedUp, Trajectory};
 use crate::replan::Mover;
-use nomopp_proto::msg::Obstacle;
+use nomopp_proto::msg::{Obstacle, RobotState};
 
 /// What changed, when a single mover did.
 #[derive(Debug, Clone, Copy)]
@@ -69,6 +69,35 @@ impl Tracker {
     /// since its plan was tracked is not silent: it has no state to stand at).
     pub(crate) fn is_silent(&self, id: &str) -> bool {
         self.clocks.get(id).is_some_and(|c| self.clock.now_s() - c.last_at_s > SILENT_AFTER_S)
+    }
+
+    /// Robot `id`, driving its watch `w` from state `st`, predicted until at least `until`:
+    /// from its speed up to its cruise speed along its path. Made once per state, path
+    /// revision and plan, and shared by every robot that yields to it (each made it again
+    /// before: a quarter of the tracker's time at 40 robots).
+    fn driving(&self, id: &str, w: &Watch, st: &RobotState, until: f64) -> Trajectory {
+        let key = |p: &Predicted| p.stamp == st.stamp && p.revision == w.revision && p.plan_id == w.plan_id && p.until >= until;
+        if let Some(p) = self.predicted.borrow().get(id).filter(|p| key(p)) {
+            return p.trajectory.clone();
+        }
+        // Made a little longer than asked: the robots that ask for it next are a few
+        // milliseconds of world time further on.
+        let until = until + PREDICTED_SLACK_S;
+        let profile = SpeedUp::from(st.speed, w.cruise_speed_mps, self.params.accel_mps2);
+        let (s0, _, _) = project_onto_measured(&w.path, &w.arc, st.pose.x, st.pose.y, w.progress_index);
+        let trajectory = Trajectory::speeding_up_until(&w.path, &w.arc, s0, st.stamp, profile, w.robot.radius_m, until);
+        let entry = Predicted { stamp: st.stamp, revision: w.revision, plan_id: w.plan_id.clone(), until, trajectory: trajectory.clone() };
+        self.predicted.borrow_mut().insert(id.to_string(), entry);
+        trajectory
+    }
+
+    /// A robot that holds (told to wait or stop), seen in `st`: braking along its path at
+    /// `brake_decel_mps2` from its last speed to rest, then standing
+    /// ([`Trajectory::braking_along`]). Taken for standing at its last pose, a robot
+    /// still rolling a third of a metre into a lane was driven into.
+    pub(crate) fn held(&self, w: &Watch, st: &RobotState) -> Trajectory {
+        let (s0, _, _) = project_onto_measured(&w.path, &w.arc, st.pose.x, st.pose.y, w.progress_index);
+        Trajectory::braking_along(&w.path, &w.arc, s0, (st.pose.x, st.pose.y), st.stamp, st.speed.abs(), self.params.brake_decel_mps2, w.robot.radius_m)
     }
 
     /// Adds an obstacle's update to its track (or drops the track with the obstacle).
@@ -174,11 +203,7 @@ impl Tracker {
                 // predicted along its plan below: it is still in the way.
                 let holding = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id && !matches!(w.hold, Hold::None));
                 if let (Some(w), Some(st)) = (holding, world.robot_state(other)) {
-                    movers.push(Mover {
-                        id: other.clone(),
-                        trajectory: Trajectory::stationary(st.pose.x, st.pose.y, w.robot.radius_m),
-                        needs_sensing: false,
-                    });
+                    movers.push(Mover { id: other.clone(), trajectory: self.held(w, &st), needs_sensing: false });
                 }
                 continue;
             }
@@ -195,20 +220,31 @@ impl Tracker {
                     &fallback
                 }
             };
-            // Driving: from its speed up to its cruise speed; holding: standing.
-            let profile = match w.hold {
-                Hold::None => SpeedUp::from(st.speed, w.cruise_speed_mps, self.params.accel_mps2),
-                _ => SpeedUp::constant(0.0),
+            // Driving: from its speed up to its cruise speed; holding: braking to rest.
+            let trajectory = match w.hold {
+                Hold::None => self.driving(other, w, &st, until),
+                _ => self.held(w, &st),
             };
-            let (s0, _, _) = project_onto_measured(&w.path, &w.arc, st.pose.x, st.pose.y, w.progress_index);
-            movers.push(Mover {
-                id: other.clone(),
-                trajectory: Trajectory::speeding_up_until(&w.path, &w.arc, s0, st.stamp, profile, w.robot.radius_m, until),
-                needs_sensing: false,
-            });
+            movers.push(Mover { id: other.clone(), trajectory, needs_sensing: false });
         }
         movers
     }
+}
+
+/// World seconds a shared prediction ([`Tracker::driving`]) is made past what was asked.
+const PREDICTED_SLACK_S: f64 = 2.0;
+
+/// A driving robot's prediction from one of its states, for the robots that yield to it.
+#[derive(Debug, Clone)]
+pub(crate) struct Predicted {
+    /// The state's stamp.
+    stamp: f64,
+    /// The path revision and plan it was made on.
+    revision: u32,
+    plan_id: String,
+    /// World time it reaches (it stands still after: never queried past this).
+    until: f64,
+    trajectory: Trajectory,
 }
 
 /// An obstacle's state as a patrol track's sample.

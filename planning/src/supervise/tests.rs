@@ -454,3 +454,34 @@ fn a_robot_gone_silent_stands_where_it_was_last_seen() {
 }
 
 mod fleet;
+
+#[test]
+fn a_yielding_robot_told_to_hold_while_rolling_is_avoided_where_it_comes_to_rest() {
+    // r1 drives east along y = 6; r2, which yields to it, drives north along x = 12 across
+    // r1's lane and is told to stop 0.85 m short of the lane's centre while still at 1 m/s.
+    // Standing where it was seen, it would leave r1 0.25 m (more than the 0.1 m margin); it
+    // rolls another v^2 / 2a = 0.33 m first, to 0.52 m from the lane's centre: into r1's disc.
+    let path = straight();
+    let world = world_with_robot(&path);
+    let across: Vec<Pose> = (0..=90).map(|i| Pose::new(12.0, 2.0 + i as f64 * 0.1, std::f64::consts::FRAC_PI_2)).collect();
+    track(&world, "r2", "p2", "floor", &across);
+    let mut t = tracker(reactive());
+    world.put_robot_state("r1", state(8.0, 0.0));
+    let r2 = RobotState { map_id: "floor".into(), pose: Pose::new(12.0, 5.15, std::f64::consts::FRAC_PI_2), speed: 1.0, stamp: 0.0, plan_id: Some("p2".into()), session: None };
+    world.put_robot_state("r2", r2);
+    t.handle(&world, &Trigger::RobotState("r2".into()));
+    t.watches.get_mut("r2").expect("r2 is watched").hold = Hold::Stopped(0.0);
+    let replans = t.handle(&world, &Trigger::RobotState("r1".into()));
+    // The judge: r2 braking at 1.5 m/s² along x = 12 from y = 5.15, stepped; r1 at 1 m/s
+    // along y = 6 from x = 8. Their discs (0.3 m each) meet when r1 passes x = 12.
+    let (mut y2, mut v2, mut closest) = (5.15_f64, 1.0_f64, f64::INFINITY);
+    for k in 0..8000 {
+        let tt = k as f64 * 1e-3;
+        closest = closest.min((8.0 + tt - 12.0).hypot(6.0 - y2) - 0.6);
+        y2 += v2 * 1e-3;
+        v2 = (v2 - 1.5e-3).max(0.0);
+    }
+    assert!(closest < 0.0, "the scene is a contact if r1 drives on: closest {closest}");
+    let for_r2 = replans.iter().find(|r| r.robot_id == "r1" && r.reason.obstacle_id.as_deref() == Some("r2"));
+    assert!(for_r2.is_some_and(|r| r.action != ReplanAction::Follow || !r.path.is_empty()), "r1 must give r2's rest place room: {replans:?}");
+}
