@@ -39,6 +39,14 @@ fn within_back_off_range(world: &dyn WorldView, a: &str, b: &str) -> bool {
     world.robot_state(a).zip(world.robot_state(b)).is_some_and(|(p, q)| (p.pose.x - q.pose.x).hypot(p.pose.y - q.pose.y) < BACK_OFF_RANGE_M)
 }
 
+/// Metres along its path within which a robot follows one that yields to it and drives
+/// ahead of it in its lane ([`Tracker::leads`]): its braking distance and a few seconds of
+/// closing speed.
+pub const LEADER_RANGE_M: f64 = 5.0;
+
+/// Most heading difference, radians, for a robot ahead to count as driving the same way.
+const LEADER_HEADING_RAD: f64 = std::f64::consts::FRAC_PI_3;
+
 /// Metres of path left under which a robot counts as arrived (it no longer sets off).
 const ARRIVED_M: f64 = 0.5;
 
@@ -63,6 +71,25 @@ impl Tracker {
                 .is_some_and(|w| matches!(w.hold, Hold::None) && w.remaining_m() > ARRIVED_M);
             free && within_back_off_range(world, id, other)
         })
+    }
+
+    /// Whether robot `other` drives ahead of robot `id` in its lane: within
+    /// [`LEADER_RANGE_M`] ahead of it along its path, no further off the path than the two
+    /// discs and the margin, heading the same way (within [`LEADER_HEADING_RAD`]).
+    pub(crate) fn leads(&self, world: &dyn WorldView, id: &str, other: &str) -> bool {
+        let (Some(me), Some(them), Some(w)) = (world.robot_state(id), world.robot_state(other), self.watches.get(id)) else { return false };
+        let (dx, dy) = (them.pose.x - me.pose.x, them.pose.y - me.pose.y);
+        let (c, s) = (me.pose.theta.cos(), me.pose.theta.sin());
+        if dx * dx + dy * dy > LEADER_RANGE_M * LEADER_RANGE_M || dx * c + dy * s <= 0.0 {
+            return false;
+        }
+        if nomopp_proto::validate::wrap_angle(them.pose.theta - me.pose.theta).abs() > LEADER_HEADING_RAD {
+            return false;
+        }
+        let (s_me, i, _) = project_onto_measured(&w.path, &w.arc, me.pose.x, me.pose.y, w.progress_index);
+        let (s_them, _, off) = project_onto_measured(&w.path, &w.arc, them.pose.x, them.pose.y, i);
+        let radius = world.tracked_plan(other).map_or(w.robot.radius_m, |p| nomopp_proto::msg::RobotParams::radius_m(&p.robot));
+        s_them > s_me && s_them - s_me <= LEADER_RANGE_M && off < w.robot.radius_m + radius + self.params.clearance_margin_m
     }
 
     /// Whether robot `id` has sent no state for [`SILENT_AFTER_S`] (a robot never heard from
@@ -161,7 +188,8 @@ impl Tracker {
 
     /// The movers robot `id` must keep clear of until world time `until`: obstacles on its
     /// map, and the tracked robots it yields to, predicted along their plans (and a robot
-    /// that yields to it but backs away from it near by, [`BACK_OFF_RANGE_M`]). With a
+    /// that yields to it but backs away from it near by, [`BACK_OFF_RANGE_M`], or drives
+    /// ahead of it in its lane, [`Tracker::leads`]; one that holds, braking to rest). With a
     /// `focus`, only that one mover.
     pub(crate) fn movers_for(&self, world: &dyn WorldView, id: &str, map_id: &str, until: f64, focus: Option<Focus<'_>>) -> Vec<Mover> {
         let obstacles = match focus {
@@ -204,8 +232,14 @@ impl Tracker {
                 let holding = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id && !matches!(w.hold, Hold::None));
                 if let (Some(w), Some(st)) = (holding, world.robot_state(other)) {
                     movers.push(Mover { id: other.clone(), trajectory: self.held(w, &st), needs_sensing: false });
+                    continue;
                 }
-                continue;
+                // One that drives ahead of it in its lane is followed, predicted along its
+                // plan below: ignored, a slower one ahead was caught up with to a few
+                // centimetres, and driven into when it braked (`fleet-large`).
+                if !self.leads(world, id, other) {
+                    continue;
+                }
             }
             if matches!(focus, Some(Focus::Robot(f)) if f != other) {
                 continue;

@@ -105,6 +105,9 @@ impl Outcome {
 fn run(world: &TestWorld, mut bots: Vec<Bot>, params: ReplanParams, t_max: f64) -> Outcome {
     for b in &bots {
         track(world, &b.id, &b.plan_id, "m", &b.path);
+        if let Some(p) = world.tracked.lock().unwrap().get_mut(&b.id) {
+            p.robot.speed = Some(b.cruise);
+        }
     }
     let env: Env = world.map("m").unwrap().env.clone();
     let clock = Arc::new(ManualClock::at(0.0));
@@ -256,4 +259,20 @@ fn a_robot_that_runs_late_is_re_timed_and_the_others_adapt() {
     // states, a is re-timed later and b, re-timed against it, crosses first.
     let (ta, tb) = (o.reached("a", (15.0, 15.0)).unwrap(), o.reached("b", (15.0, 15.0)).unwrap());
     assert!(tb < ta, "b crosses while a stands ({tb} s, a at {ta} s): {:?}", brief(&o));
+}
+
+#[test]
+fn a_robot_behind_a_slower_one_that_yields_to_it_follows_instead_of_running_into_it() {
+    // An aisle 1.6 m wide (y 4.2 to 5.8), too narrow to pass in, open to the north at x 11-13.
+    // b (which yields to a) drives it at 0.5 m/s from x = 5 and turns out north at x = 12; a
+    // comes from x = 2 at 1 m/s and would catch b up at x = 8. b cannot leave a's way, so a
+    // must keep behind it: ignored while it drives, b was caught up with and driven into.
+    let world = floor(30.0, 20.0, &[(0.0, 0.0, 30.0, 4.2), (0.0, 5.8, 11.0, 20.0), (13.0, 5.8, 30.0, 20.0)]);
+    let a = Bot::new("a", line((2.0, 5.0), (28.0, 5.0)), 0.0);
+    let mut b = Bot::new("b", joined(&[line((5.0, 5.0), (12.0, 5.0)), line((12.0, 5.0), (12.0, 18.0))]), 0.0);
+    b.cruise = 0.5;
+    let reactive = ReplanParams { coordination: crate::replan::Coordination::Reactive, ..ReplanParams::default() };
+    let o = run(&world, vec![a, b], reactive, 80.0);
+    assert_clean(&o);
+    assert!(o.replans.iter().any(|r| r.robot_id == "a" && r.reason.obstacle_id.as_deref() == Some("b")), "a held back for b: {:?}", brief(&o));
 }
