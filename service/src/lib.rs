@@ -47,6 +47,7 @@
 #![deny(missing_docs)]
 
 pub mod health;
+pub mod inbox;
 pub mod memory;
 pub mod router;
 pub mod settings;

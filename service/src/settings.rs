@@ -37,7 +37,8 @@ pub struct Settings {
     /// Local replanning: prediction horizon, safety distance and the rest
     /// ([`nomopp_planning::replan::ReplanParams`], documented defaults).
     pub replan: nomopp_planning::replan::ReplanParams,
-    /// World changes queued for the tracker; beyond it they are dropped with a warning.
+    /// World changes waiting for the tracker, one per robot, obstacle and map (a repeat
+    /// coalesces with the one waiting); beyond it they are refused with a warning.
     pub tracker_queue: usize,
     /// Sharding: the map ids this instance serves (sorted, no duplicates); `None`, every map.
     /// See the "Sharding" section of [`crate`].

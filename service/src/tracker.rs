@@ -1,7 +1,8 @@
 //! The tracker's thread: local replanning (NO-MOPP's second level) runs on a thread of its
-//! own, fed by a bounded queue of [`Trigger`]s from the world, so the subscribers never wait
+//! own, fed by the [`Inbox`] of [`Trigger`]s from the world, so the subscribers never wait
 //! for it. The decisions are [`nomopp_planning::supervise::Tracker`]'s; this module owns the
-//! queue, the coalescing of duplicate triggers, the latency figures and panic isolation.
+//! thread, the latency figures and panic isolation.
+use crate::inbox::{Inbox, Put, Taken};
 use crate::stats::{Refusal, ServiceStats};
 use crate::world::World;
 use nomopp_planning::replan::ReplanParams;
@@ -12,22 +13,38 @@ use std::sync::Arc;
 use std::time::Duration;
 
 /// The sending side of a running tracker: subscribers hand it triggers without waiting.
+/// The tracker's thread ends when the last clone is dropped.
 #[derive(Debug, Clone)]
 pub struct TrackerHandle {
-    tx: crossbeam_channel::Sender<(Trigger, f64)>,
+    inbox: Arc<Sender>,
     clock: SystemClock,
     stats: Arc<ServiceStats>,
 }
 
+/// Closes the inbox when the last [`TrackerHandle`] goes.
+#[derive(Debug)]
+struct Sender(Arc<Inbox>);
+
+impl Drop for Sender {
+    fn drop(&mut self) {
+        self.0.close();
+    }
+}
+
 impl TrackerHandle {
-    /// Queues a trigger, stamped with the service clock for the latency figures. A full
-    /// queue drops it, counted (refusal `tracker_queue_full`) and logged: the next update of
-    /// the same robot or map triggers the same examination, so nothing is lost for long.
+    /// Queues a trigger, stamped with the service clock for the latency figures. One that is
+    /// already waiting stands for both (counted as coalesced): the tracker reads the newest
+    /// state from the world. A full inbox (more distinct robots, obstacles and maps waiting
+    /// than `Settings::tracker_queue`) refuses it, counted (refusal `tracker_queue_full`) and
+    /// logged: the next update of the same robot or map triggers the same examination.
     pub fn notify(&self, trigger: Trigger) {
-        if let Err(e) = self.tx.try_send((trigger, self.clock.now_s())) {
-            self.stats.tracker.count_dropped();
-            let (what, _) = e.into_inner();
-            self.stats.refusals.refuse(Refusal::TrackerQueueFull, &format!("{what:?}"), "the tracker's queue is full");
+        match self.inbox.0.put(trigger.clone(), self.clock.now_s()) {
+            Put::Queued => {}
+            Put::Coalesced => self.stats.tracker.count_coalesced(),
+            Put::Full => {
+                self.stats.tracker.count_dropped();
+                self.stats.refusals.refuse(Refusal::TrackerQueueFull, &format!("{trigger:?}"), "the tracker's queue is full");
+            }
         }
     }
 }
@@ -53,9 +70,9 @@ pub fn spawn(
     mut publish_schedule: impl FnMut(Schedule) + Send + 'static,
 ) -> std::io::Result<(TrackerHandle, std::thread::JoinHandle<()>)> {
     let all = world.stats().clone();
-    let (tx, rx) = crossbeam_channel::bounded::<(Trigger, f64)>(queue.max(1));
+    let inbox = Arc::new(Inbox::new(queue));
     let clock = SystemClock::new();
-    let handle = TrackerHandle { tx, clock, stats: all.clone() };
+    let handle = TrackerHandle { inbox: Arc::new(Sender(inbox.clone())), clock, stats: all.clone() };
     let thread = std::thread::Builder::new().name("nomopp-tracker".into()).spawn(move || {
         let stats = &all.tracker;
         let mut tracker = Tracker::new(params, Arc::new(clock));
@@ -65,35 +82,22 @@ pub fn spawn(
         // no trigger follows (else the last change of a quiet fleet would never be seen).
         let mut schedule_due = false;
         loop {
-            // Block for the next trigger; with a schedule held back, only until the rate
+            // Block for the next triggers; with a schedule held back, only until the rate
             // limit lets it out. Blocking, not polling: an update is looked at the moment it
             // arrives (a 5 ms poll here held every update of a busy fleet for up to 5 ms).
-            let next = if schedule_due {
-                let wait = Duration::from_secs_f64((SUMMARY_EVERY_S - (clock.now_s() - scheduled_s)).clamp(0.0, SUMMARY_EVERY_S));
-                match rx.recv_timeout(wait) {
-                    Ok(t) => Ok(t),
-                    Err(crossbeam_channel::RecvTimeoutError::Disconnected) => break,
-                    Err(crossbeam_channel::RecvTimeoutError::Timeout) => {
-                        scheduled_s = clock.now_s();
-                        for map_id in tracker.schedule().maps() {
-                            publish_schedule(tracker.schedule_message(&map_id, &instance, MAX_PUBLISHED_KNOTS));
-                        }
-                        rx.recv()
+            let wait = schedule_due.then(|| Duration::from_secs_f64((SUMMARY_EVERY_S - (clock.now_s() - scheduled_s)).clamp(0.0, SUMMARY_EVERY_S)));
+            let batch = match inbox.take_all(wait) {
+                Taken::Batch(batch) => batch,
+                Taken::Closed => break,
+                Taken::TimedOut => {
+                    scheduled_s = clock.now_s();
+                    schedule_due = false;
+                    for map_id in tracker.schedule().maps() {
+                        publish_schedule(tracker.schedule_message(&map_id, &instance, MAX_PUBLISHED_KNOTS));
                     }
+                    continue;
                 }
-            } else {
-                rx.recv()
             };
-            let Ok(first) = next else { break };
-            // Coalesce a burst: identical triggers queued behind each other are handled once.
-            let mut batch = vec![first];
-            while let Ok(t) = rx.try_recv() {
-                if batch.iter().any(|(b, _)| *b == t.0) {
-                    stats.count_coalesced();
-                } else {
-                    batch.push(t);
-                }
-            }
             for (t, arrived_s) in &batch {
                 let t_examine = clock.now_s();
                 let mut replans = 0usize;
@@ -121,7 +125,7 @@ pub fn spawn(
             }
             // What each robot is doing, for the status: whenever the queue runs dry, else at
             // most 10 times a second.
-            if rx.is_empty() || clock.now_s() - summarised_s >= SUMMARY_EVERY_S {
+            if inbox.is_empty() || clock.now_s() - summarised_s >= SUMMARY_EVERY_S {
                 summarised_s = clock.now_s();
                 stats.set_robots(tracker.summaries());
             }

@@ -77,7 +77,7 @@ pub struct TrackedPlan {
 }
 
 /// What woke the tracker.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub enum Trigger {
     /// A robot's state was stored.
     RobotState(String),
