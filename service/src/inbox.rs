@@ -10,14 +10,14 @@ use std::sync::{Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 /// What became of a trigger put in the inbox.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Put {
     /// Queued, behind the ones before it.
     Queued,
     /// The same trigger was already waiting: it stands for both.
     Coalesced,
-    /// The inbox is at its cap: refused.
-    Full,
+    /// The inbox is at its cap: refused, and handed back.
+    Full(Trigger),
 }
 
 /// What [`Inbox::take_all`] found.
@@ -64,7 +64,7 @@ impl Inbox {
             return Put::Coalesced;
         }
         if s.pending.len() >= self.cap {
-            return Put::Full;
+            return Put::Full(trigger);
         }
         s.pending.insert(trigger, arrived_s);
         drop(s);
@@ -125,7 +125,7 @@ mod tests {
         assert_eq!(inbox.put(state("r2"), 2.0), Put::Queued);
         assert_eq!(inbox.put(state("r1"), 3.0), Put::Coalesced);
         assert_eq!(inbox.put(Trigger::Plan("r1".into()), 4.0), Put::Queued);
-        assert_eq!(inbox.put(state("r3"), 5.0), Put::Full);
+        assert_eq!(inbox.put(state("r3"), 5.0), Put::Full(state("r3")));
         let batch = inbox.take_all(Some(Duration::ZERO));
         assert_eq!(batch, Taken::Batch(vec![(state("r1"), 1.0), (state("r2"), 2.0), (Trigger::Plan("r1".into()), 4.0)]));
         // Taken: the same robot queues again, and nothing else waits.

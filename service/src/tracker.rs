@@ -38,10 +38,10 @@ impl TrackerHandle {
     /// than `Settings::tracker_queue`) refuses it, counted (refusal `tracker_queue_full`) and
     /// logged: the next update of the same robot or map triggers the same examination.
     pub fn notify(&self, trigger: Trigger) {
-        match self.inbox.0.put(trigger.clone(), self.clock.now_s()) {
+        match self.inbox.0.put(trigger, self.clock.now_s()) {
             Put::Queued => {}
             Put::Coalesced => self.stats.tracker.count_coalesced(),
-            Put::Full => {
+            Put::Full(trigger) => {
                 self.stats.tracker.count_dropped();
                 self.stats.refusals.refuse(Refusal::TrackerQueueFull, &format!("{trigger:?}"), "the tracker's queue is full");
             }

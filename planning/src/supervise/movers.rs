@@ -73,10 +73,10 @@ impl Tracker {
         })
     }
 
-    /// Whether robot `other` drives ahead of robot `id` in its lane: within
+    /// Whether robot `other` (of radius `other_radius_m`) drives ahead of robot `id` in its lane: within
     /// [`LEADER_RANGE_M`] ahead of it along its path, no further off the path than the two
     /// discs and the margin, heading the same way (within [`LEADER_HEADING_RAD`]).
-    pub(crate) fn leads(&self, world: &dyn WorldView, id: &str, other: &str) -> bool {
+    pub(crate) fn leads(&self, world: &dyn WorldView, id: &str, other: &str, other_radius_m: f64) -> bool {
         let (Some(me), Some(them), Some(w)) = (world.robot_state(id), world.robot_state(other), self.watches.get(id)) else { return false };
         let (dx, dy) = (them.pose.x - me.pose.x, them.pose.y - me.pose.y);
         let (c, s) = (me.pose.theta.cos(), me.pose.theta.sin());
@@ -88,8 +88,7 @@ impl Tracker {
         }
         let (s_me, i, _) = project_onto_measured(&w.path, &w.arc, me.pose.x, me.pose.y, w.progress_index);
         let (s_them, _, off) = project_onto_measured(&w.path, &w.arc, them.pose.x, them.pose.y, i);
-        let radius = world.tracked_plan(other).map_or(w.robot.radius_m, |p| nomopp_proto::msg::RobotParams::radius_m(&p.robot));
-        s_them > s_me && s_them - s_me <= LEADER_RANGE_M && off < w.robot.radius_m + radius + self.params.clearance_margin_m
+        s_them > s_me && s_them - s_me <= LEADER_RANGE_M && off < w.robot.radius_m + other_radius_m + self.params.clearance_margin_m
     }
 
     /// Whether robot `id` has sent no state for [`SILENT_AFTER_S`] (a robot never heard from
@@ -237,7 +236,7 @@ impl Tracker {
                 // One that drives ahead of it in its lane is followed, predicted along its
                 // plan below: ignored, a slower one ahead was caught up with to a few
                 // centimetres, and driven into when it braked (`fleet-large`).
-                if !self.leads(world, id, other) {
+                if !self.leads(world, id, other, nomopp_proto::msg::RobotParams::radius_m(&plan.robot)) {
                     continue;
                 }
             }
