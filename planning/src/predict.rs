@@ -26,6 +26,19 @@ fn norm(dx: f64, dy: f64) -> f64 {
 /// 0.25 m from rest at 1.5 m/s².
 pub const SPEED_UP_KNOT_M: f64 = 0.25;
 
+/// Least braking deceleration, m/s², a stopping distance is computed with (a smaller or
+/// unset one would put the rest point out of reach).
+pub const MIN_BRAKE_DECEL_MPS2: f64 = 0.1;
+
+/// How far a robot at speed `v` (m/s, either way) goes before it stands: on at that speed
+/// for `lag_s` (until an order reaches it), then braking at `decel_mps2` (at least
+/// [`MIN_BRAKE_DECEL_MPS2`]): `v * lag + v² / 2a`.
+#[inline]
+pub fn stopping_distance(v: f64, lag_s: f64, decel_mps2: f64) -> f64 {
+    let v = v.abs();
+    v * lag_s.max(0.0) + v * v / (2.0 * decel_mps2.max(MIN_BRAKE_DECEL_MPS2))
+}
+
 /// How a robot's speed evolves along its path: from `v0`, accelerating at `accel_mps2` to
 /// `v_max`, then on at `v_max`. A car that sets off after a wait, or is still speeding up,
 /// is at a place later than a constant `v0` would put it and earlier than a constant
@@ -239,7 +252,7 @@ impl Trajectory {
             return Trajectory { knots: vec![(t0, x, y)], v_before: (0.0, 0.0), v_after: (0.0, 0.0), radius };
         }
         let total = arc.last().copied().unwrap_or(0.0);
-        let stop = (v0 * v0 / (2.0 * decel_mps2)).min((total - s0).max(0.0));
+        let stop = stopping_distance(v0, 0.0, decel_mps2).min((total - s0).max(0.0));
         let n = ((stop / SPEED_UP_KNOT_M).ceil() as usize).max(1);
         let (bx, by, _) = point_at_measured(path, arc, s0);
         let mut knots = Vec::with_capacity(n + 1);

@@ -42,8 +42,8 @@ pub(crate) fn wait_or_why(w: &Watched<'_>, movers: &[Mover], params: &ReplanPara
     // distance (a little ahead of the braking robot, so on the safe side for what is ahead).
     let v = w.speed_mps.max(0.0);
     let lag = w.lag_s.max(0.0);
-    let decel = params.brake_decel_mps2.max(0.1);
-    let s_rest = s0 + v * lag + v * v / (2.0 * decel);
+    let decel = params.brake_decel_mps2.max(crate::predict::MIN_BRAKE_DECEL_MPS2);
+    let s_rest = s0 + crate::predict::stopping_distance(v, lag, decel);
     let t_rest = w.stamp + if v > 0.0 { lag + v / (2.0 * decel) } else { 0.0 };
     let (rx, ry, _) = point_at_measured(w.path, w.arc, s_rest);
     let keep = params.kept_radius(w.robot.radius_m);

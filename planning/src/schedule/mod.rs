@@ -153,8 +153,8 @@ pub fn time_along(path: &[Pose], arc: &[f64], s0: f64, t0: f64, me: &Mover, othe
     }
     let arc_s: Vec<f64> = samples.iter().map(|s| s.s - samples[0].s).collect();
     let v = me.speed_mps.max(0.0);
-    let decel = me.decel_mps2.max(0.1);
-    let start = Start { t: t0, braking_s: v * me.lag_s.max(0.0) + v * v / (2.0 * decel) };
+    let decel = me.decel_mps2.max(crate::predict::MIN_BRAKE_DECEL_MPS2);
+    let start = Start { t: t0, braking_s: crate::predict::stopping_distance(v, me.lag_s, decel) };
     let cruise = me.cruise_mps.max(0.05);
     let drive = Drive { speed_mps: cruise, stop_go_s: cruise / decel };
     let timing = sipp::schedule(&arc_s, &safe, start, drive).map_err(|e| match e {

@@ -82,7 +82,7 @@ impl Tracker {
         let decel = self.params.brake_decel_mps2;
         let braking = (!matches!(watch.hold, Hold::None) && state.speed.abs() > 0.05 && decel > 0.0).then(|| self.held(watch, state));
         let (s0, t0) = match &braking {
-            Some(b) => ((s0 + state.speed * state.speed / (2.0 * decel)).min(total.max(s0)), t0.max(b.end_time())),
+            Some(b) => ((s0 + crate::predict::stopping_distance(state.speed, 0.0, decel)).min(total.max(s0)), t0.max(b.end_time())),
             None => (s0, t0),
         };
         let speed = if matches!(watch.hold, Hold::None) { state.speed.max(0.0) } else { 0.0 };
@@ -154,7 +154,7 @@ impl Tracker {
         let kappa = 1.0 / watch.robot.min_turning_radius_m.max(1e-3);
         // Not before the robot can get there: the step starts at least a braking distance on.
         let v = me.speed_mps.max(0.0);
-        let earliest = s0 + v * me.lag_s.max(0.0) + v * v / (2.0 * me.decel_mps2.max(0.1)) + SIDE_STEP_RAMP_M;
+        let earliest = s0 + crate::predict::stopping_distance(v, me.lag_s, me.decel_mps2) + SIDE_STEP_RAMP_M;
         for offset in [-d, d] {
             let Some(step) = side_step(&watch.path, &watch.arc, a.max(earliest), b, offset, SIDE_STEP_RAMP_M, SIDE_STEP_POSE_M, kappa) else { continue };
             if env.first_blocked_segment(&step.subpath, watch.robot.radius_m).is_some() {

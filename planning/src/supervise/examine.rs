@@ -167,7 +167,7 @@ impl Tracker {
         let lands = state.stamp + watched.lag_s;
         let v = watched.speed_mps.max(0.0);
         let (s0, _, _) = project_onto_measured(&watch.path, &watch.arc, state.pose.x, state.pose.y, watch.progress_index);
-        let stop_at = s0 + v * watched.lag_s + v * v / (2.0 * self.params.brake_decel_mps2.max(0.1));
+        let stop_at = s0 + crate::predict::stopping_distance(v, watched.lag_s, self.params.brake_decel_mps2);
         let on_schedule_wait = watch.waiting_for.as_ref().is_some_and(|w| w.scheduled);
         let mut draft = None;
         let mut hold = watch.hold;
