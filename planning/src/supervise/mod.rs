@@ -103,6 +103,8 @@ pub struct Tracker {
     promotions: u64,
     /// Waiting cycles broken.
     cycles_broken: u64,
+    /// Looks of a yielding robot at another's state ruled out by [`Tracker::rules_out`].
+    looks_ruled_out: u64,
     /// Each driving robot's predicted trajectory, made once per state and shared by every
     /// robot that yields to it ([`movers::Predicted`]).
     predicted: std::cell::RefCell<HashMap<String, movers::Predicted>>,
@@ -123,6 +125,7 @@ impl Tracker {
             schedule: Schedule::default(),
             promotions: 0,
             cycles_broken: 0,
+            looks_ruled_out: 0,
             predicted: std::cell::RefCell::new(HashMap::new()),
         }
     }
@@ -177,6 +180,14 @@ impl Tracker {
         }
         let map_changed = matches!(trigger, Trigger::Map(_));
         for (id, focus) in self.concerned(world, trigger) {
+            // Decided here, not in `concerned`: the state's own robot is examined first,
+            // and a Replan it gets changes what the others must keep clear of.
+            if let (Trigger::RobotState(_), Some(Focus::Robot(other))) = (trigger, focus) {
+                if self.rules_out(world, &id, other) {
+                    self.looks_ruled_out += 1;
+                    continue;
+                }
+            }
             if !self.sync_watch(world, &id) {
                 continue;
             }
@@ -184,6 +195,40 @@ impl Tracker {
                 publish(r);
             }
         }
+    }
+
+    /// Whether robot `id`, which yields to robot `other`, needs no look at `other`'s new
+    /// state: it holds (its own states re-decide it), or its last clear sweep stays apart
+    /// from where `other` is now predicted to go. Ruled out this way, a robot's state costs
+    /// one prediction and a box test per yielding robot instead of a contact search each
+    /// (with 40 robots, 39 of them for the first robot's every state).
+    fn rules_out(&self, world: &dyn WorldView, id: &str, other: &str) -> bool {
+        if !movers::yields_to(id, other) {
+            return false; // it backs away from `other`: always checked
+        }
+        let Some(w) = self.watches.get(id).filter(|w| w.examined) else { return false };
+        if !w.is_clear_and_driving() {
+            return true;
+        }
+        let Some(sweep) = w.sweep.as_ref() else { return false };
+        match self.predicted_now(world, other) {
+            Some(t) => !sweep.may_meet(&t),
+            None => false,
+        }
+    }
+
+    /// Robot `id` as the robots that yield to it predict it from its last state, if it is
+    /// watched on the plan it follows ([`Tracker::movers_for`]).
+    fn predicted_now(&self, world: &dyn WorldView, id: &str) -> Option<crate::predict::Trajectory> {
+        let st = world.robot_state(id)?;
+        let w = self.watches.get(id).filter(|w| st.plan_id.as_deref().is_none_or(|p| p == w.plan_id))?;
+        if self.is_silent(id) {
+            return None;
+        }
+        Some(match w.hold {
+            watch::Hold::None => self.driving(id, w, &st, st.stamp + 2.0 * self.params.horizon_s),
+            _ => self.held(w, &st),
+        })
     }
 
     /// Which robots a trigger concerns, and whether only one mover changed for them.

@@ -101,7 +101,7 @@ impl Tracker {
     /// from its speed up to its cruise speed along its path. Made once per state, path
     /// revision and plan, and shared by every robot that yields to it (each made it again
     /// before: a quarter of the tracker's time at 40 robots).
-    fn driving(&self, id: &str, w: &Watch, st: &RobotState, until: f64) -> Trajectory {
+    pub(super) fn driving(&self, id: &str, w: &Watch, st: &RobotState, until: f64) -> Trajectory {
         let key = |p: &Predicted| p.stamp == st.stamp && p.revision == w.revision && p.plan_id == w.plan_id && p.until >= until;
         if let Some(p) = self.predicted.borrow().get(id).filter(|p| key(p)) {
             return p.trajectory.clone();

@@ -109,6 +109,12 @@ impl Tracker {
         (self.promotions, self.cycles_broken)
     }
 
+    /// Looks of yielding robots at another robot's state that its prediction ruled out
+    /// (no contact search made) so far.
+    pub fn looks_ruled_out(&self) -> u64 {
+        self.looks_ruled_out
+    }
+
     /// Full decisions taken so far (each a [`crate::replan::decide`] call: contact prediction
     /// against every mover, and the sub-path and wait searches where one is predicted).
     pub fn decisions(&self) -> u64 {

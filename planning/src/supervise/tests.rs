@@ -230,6 +230,39 @@ fn two_robots_crossing_resolve_by_priority() {
 }
 
 #[test]
+fn a_state_is_looked_at_only_by_the_yielding_robots_its_prediction_can_reach() {
+    let path = straight();
+    let world = world_with_robot(&path);
+    // r2 drives west along y = 11, far from r1's lane; r3 drives down across r1's path at
+    // x = 8, both reaching (8, 6) at t = 6. Both yield to r1.
+    let west: Vec<Pose> = (0..=130).map(|i| Pose::new(28.0 - i as f64 * 0.1, 11.0, std::f64::consts::PI)).collect();
+    let down: Vec<Pose> = (0..=110).map(|i| Pose::new(8.0, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
+    track(&world, "r2", "p2", "floor", &west);
+    track(&world, "r3", "p3", "floor", &down);
+    let at = |pose: Pose, plan: &str| RobotState { map_id: "floor".into(), pose, speed: 1.0, stamp: 0.0, plan_id: Some(plan.into()), session: None };
+    world.put_robot_state("r2", at(west[0], "p2"));
+    world.put_robot_state("r3", at(down[0], "p3"));
+    let mut t = tracker(reactive());
+    // Before r1 is heard of, both find their ways clear.
+    assert!(t.handle(&world, &Trigger::RobotState("r2".into())).is_empty());
+    assert!(t.handle(&world, &Trigger::RobotState("r3".into())).is_empty());
+    // The stepped judge: r1 and r3 driven at 1 m/s come within two radii of each other.
+    let radius = RobotParams::default().radius_m();
+    let meet = (0..=100).any(|k| {
+        let s = k as f64 * 0.1;
+        (2.0 + s - 8.0).hypot(6.0 - (12.0 - s)) < 2.0 * radius
+    });
+    assert!(meet, "the test's crossing does not cross");
+    world.put_robot_state("r1", state(2.0, 0.0));
+    let out = t.handle(&world, &Trigger::RobotState("r1".into()));
+    // r2's lane stays apart from r1's prediction: no look. r3's does not: it gives way.
+    assert_eq!(t.looks_ruled_out(), 1, "{out:?}");
+    assert_eq!(out.len(), 1, "{out:?}");
+    assert_eq!(out[0].robot_id, "r3");
+    assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r1"));
+}
+
+#[test]
 fn a_robot_that_yields_is_avoided_once_it_has_stopped_in_the_way() {
     let path = straight();
     let world = world_with_robot(&path);
