@@ -13,7 +13,12 @@ run.sh starts it after the bridge and before `planner-service serve --ros2 bridg
 4. sends goals with an rclpy ActionClient: free space (SUCCEEDED, frame, first and last
    poses near start and goal, every pose in a free cell, the gap above the wall used), a
    goal in the wall (GOAL_OCCUPIED 206), an unknown planner_id (INVALID_PLANNER 201),
-   use_start false (TF_ERROR 202); and checks `/plan` carried the free-space path.
+   use_start false (TF_ERROR 202); and checks `/plan` carried the free-space path;
+5. times the goal-to-path round trip through the bridge (`--rounds` goals: send_goal and
+   get_result when replies come, else send_goal to the `/plan` message it brings) and,
+   with `--zenoh ENDPOINT`, a native plan query (docs/protocol.md) of the same goal on the
+   same map from a zenoh session of its own (eclipse-zenoh), whose path must equal
+   `/plan`'s pose for pose.
 The bridge cannot deliver the action's replies to an rmw_fastrtps client (docs/ros2.md,
 "Bridge mode"): when the first goal's reply does not come, the node says so (`xfail`),
 checks `/plan`, only sends the refused goals and prints `REPLIES no`, and run.sh checks
@@ -23,6 +28,7 @@ One line per check (`ok   ...` / `FAIL ...`); exit status 0 only when all passed
 Every wait has a timeout; none is a fixed sleep.
 """
 import argparse
+import json
 import math
 import sys
 import time
@@ -137,6 +143,10 @@ def main():
     ap.add_argument('--timeout', type=float, default=30.0, help='each wait, seconds')
     ap.add_argument('--reply-timeout', type=float, default=5.0,
                     help='how long a send_goal reply may take before the goal is sent again, seconds')
+    ap.add_argument('--rounds', type=int, default=20, help='timed goal round trips (and native queries)')
+    ap.add_argument('--zenoh', help="the service's zenoh endpoint, for the native plan query it is compared with")
+    ap.add_argument('--prefix', default='nomopp')
+    ap.add_argument('--map-id', default='ros', help="the nomopp map id the front installs /map under")
     args = ap.parse_args()
     rclpy.init()
     node = rclpy.create_node('nomopp_bridge_test')
@@ -216,6 +226,21 @@ def main():
             check(got == [(p.pose.position.x, p.pose.position.y) for p in r[2].path.poses], '/plan is the result path')
     phase('free-space goal', t0)
 
+    # 4c. Round trips: goal to path through the bridge, against the native query.
+    if plans:
+        through = bridged_round_trips(node, peer, plans, args.rounds, replies, args.timeout)
+        if check(len(through) == args.rounds, f'{len(through)} of {args.rounds} timed goals brought their path back'):
+            print(f'time round trip goal to path through the bridge ({"send_goal + get_result" if replies else "send_goal to /plan"}): '
+                  f'{summary_ms(through)}', flush=True)
+        if args.zenoh:
+            native, path = native_round_trips(args.zenoh, args.prefix, args.map_id, args.rounds, args.timeout)
+            if check(len(native) == args.rounds, f'{len(native)} of {args.rounds} native plan queries answered'):
+                print(f'time round trip native plan query (zenoh get, same map and goal): {summary_ms(native)}', flush=True)
+            bridged = [(p.pose.position.x, p.pose.position.y) for p in plans[-1].poses]
+            check(path is not None and len(path) == len(bridged)
+                  and all(math.dist(a, b) < 1e-9 for a, b in zip(path, bridged)),
+                  f'native plan equals /plan pose for pose ({0 if path is None else len(path)} vs {len(bridged)} poses)')
+
     # 4b. Refusals, as Nav2's codes: checked on the results when replies arrive; else the
     # goals are only sent (run.sh checks the codes the front logged for them).
     t = time.monotonic()
@@ -244,6 +269,65 @@ def main():
     phase('refusal goals', t)
     print(f'REPLIES {"yes" if replies else "no"}', flush=True)
     return finish(node)
+
+
+def summary_ms(times):
+    xs = sorted(times)
+    return (f'median {1e3 * xs[len(xs) // 2]:.1f} ms, p90 {1e3 * xs[min(len(xs) - 1, int(0.9 * len(xs)))]:.1f} ms, '
+            f'min {1e3 * xs[0]:.1f} ms ({len(xs)} rounds)')
+
+
+def bridged_round_trips(node, peer, plans, rounds, replies, timeout):
+    """Seconds from each goal sent to its path back, one goal at a time; stops at the first
+    that brings none within `timeout`."""
+    times = []
+    for _ in range(rounds):
+        t = time.monotonic()
+        if replies:
+            r = peer.call(pose(*GOAL), pose(*START), timeout=timeout)
+            if r is None or not r[0] or r[1] != GoalStatus.STATUS_SUCCEEDED:
+                break
+        else:
+            n = len(plans)
+            peer.send_only(pose(*GOAL), pose(*START), 'astar', True)
+            end = t + timeout
+            while len(plans) == n and time.monotonic() < end:
+                rclpy.spin_once(node, timeout_sec=0.01)
+            if len(plans) == n:
+                break
+        times.append(time.monotonic() - t)
+    return times
+
+
+def native_round_trips(endpoint, prefix, map_id, rounds, timeout):
+    """Seconds to the first reply of each native plan query (after one untimed query that
+    sets up the routes), and the last path as (x, y) pairs (None if none came)."""
+    import zenoh
+    conf = zenoh.Config()
+    conf.insert_json5('mode', '"peer"')
+    conf.insert_json5('connect/endpoints', json.dumps([endpoint]))
+    conf.insert_json5('listen/endpoints', '[]')
+    conf.insert_json5('scouting/multicast/enabled', 'false')
+    request = json.dumps({'map_id': map_id, 'start': {'x': START[0], 'y': START[1], 'theta': 0.0},
+                          'goal': {'x': GOAL[0], 'y': GOAL[1], 'theta': 0.0}, 'planner': 'astar',
+                          'track': False}).encode()
+    times, path = [], None
+    with zenoh.open(conf) as session:
+        for k in range(rounds + 1):
+            t = time.monotonic()
+            got = None
+            for reply in session.get(f'{prefix}/plan/rclpy-native', payload=request,
+                                     encoding=zenoh.Encoding.APPLICATION_JSON, timeout=timeout):
+                got = reply
+                break
+            dt = time.monotonic() - t
+            if got is None or got.ok is None:
+                print(f'native plan query: {"no reply" if got is None else got.err.payload.to_string()}', flush=True)
+                break
+            path = [(p['x'], p['y']) for p in json.loads(got.ok.payload.to_bytes())['path']]
+            if k > 0:
+                times.append(dt)
+    return times, path
 
 
 def check_path(path, grid, what):

@@ -1,14 +1,17 @@
 #!/usr/bin/env bash
 # End to end: a real ROS 2 node (rclpy on FastDDS, PyPI wheels) reaches
-# `planner-service serve --ros2 bridge` through zenoh-bridge-ros2dds (ros2/bridge).
+# `planner-service serve --ros2 bridge` through zenoh-bridge-ros2dds (ros2/peers/bridge).
 #
 #   ros2/tests/bridge/run.sh [PATH_TO_planner-service]
 #
 # default binary: $CARGO_TARGET_DIR (or target)/debug/planner-service.
+# The node also times goal-to-path round trips through the bridge against native plan
+# queries of the same goal (eclipse-zenoh 1.10.2 in the same venv).
 # Environment:
 #   NOMOPP_ROS2_DDS_VENV        reuse (or create once) this venv; default a fresh one in /tmp
-#   NOMOPP_ROS2DDS_BRIDGE       a built bridge binary; default: build ros2/bridge (release)
-#   NOMOPP_BRIDGE_TARGET_DIR    cargo target dir of that build (default ros2/bridge/target)
+#   NOMOPP_ROS2DDS_BRIDGE       a built bridge binary; default: build ros2/peers/bridge (debug)
+#   NOMOPP_BRIDGE_TARGET_DIR    cargo target dir of that build (default ros2/peers/target,
+#                               shared with the hiroz peer: zenoh is built once for both)
 #   NOMOPP_BRIDGE_TEST_ROS2     the service's --ros2 mode (default bridge; anything else
 #                               must make the test fail: it checks the naming)
 #   NOMOPP_BRIDGE_TEST_TIMEOUT  each wait of the ROS node, seconds (default 30)
@@ -59,6 +62,8 @@ if [ ! -f "$venv/.nomopp-ros2-dds" ]; then
         ros-jazzy-ament-cmake-pytest ros-jazzy-ament-cmake-include-directories
     touch "$venv/.nomopp-ros2-dds"
 fi
+# The native plan query the bridged round trip is compared with.
+"$py" -c 'import zenoh' 2>/dev/null || "$venv/bin/pip" install -q --disable-pip-version-check eclipse-zenoh==1.10.2
 echo "time venv: $(since "$t") s"
 
 # --- 2. nav2_msgs/action/ComputePathToPose from the vendored Jazzy .action ------------
@@ -97,10 +102,12 @@ PY
 t=$(date +%s.%N)
 bridge=${NOMOPP_ROS2DDS_BRIDGE:-}
 if [ -z "$bridge" ]; then
-    tdir=${NOMOPP_BRIDGE_TARGET_DIR:-$repo/ros2/bridge/target}
-    (cd "$repo/ros2/bridge" && CARGO_TARGET_DIR="$tdir" nice -n 19 cargo build --release --locked -q) \
-        || { echo "FAIL building the bridge (ros2/bridge: needs cmake and libclang-dev)"; exit 1; }
-    bridge=$tdir/release/nomopp-ros2dds-bridge
+    tdir=${NOMOPP_BRIDGE_TARGET_DIR:-$repo/ros2/peers/target}
+    # The whole peers' workspace, as ros2/tests/hiroz/run.sh builds it: the same features,
+    # so zenoh is built once for both.
+    (cd "$repo/ros2/peers" && CARGO_TARGET_DIR="$tdir" nice -n 19 cargo build --workspace --locked -q) \
+        || { echo "FAIL building the bridge (ros2/peers/bridge: needs cmake and libclang-dev)"; exit 1; }
+    bridge=$tdir/debug/nomopp-ros2dds-bridge
 fi
 echo "time bridge build: $(since "$t") s"
 
@@ -161,7 +168,7 @@ if [ "$RMW_IMPLEMENTATION" = rmw_cyclonedds_cpp ]; then
     libs=$venv/lib$(for d in "$venv"/lib/python3.11/site-packages/*.libs; do printf ':%s' "$d"; done)
     node_env=(env "LD_LIBRARY_PATH=$libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" "LD_PRELOAD=$lib")
 fi
-(cd "$here" && exec "${node_env[@]}" "$py" -u rclpy_node.py --timeout "$wait_s") >"$work/node.log" 2>&1 &
+(cd "$here" && exec "${node_env[@]}" "$py" -u rclpy_node.py --timeout "$wait_s" --zenoh "tcp/127.0.0.1:$port") >"$work/node.log" 2>&1 &
 pids+=($!)
 node_pid=$!
 t=$(date +%s.%N)

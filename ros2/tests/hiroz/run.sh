@@ -1,14 +1,15 @@
 #!/bin/sh
-# The hiroz peer (ros2/hiroz-peer) against `planner-service serve --ros2 rmw-zenoh`.
+# The hiroz peer (ros2/peers/hiroz-peer) against `planner-service serve --ros2 rmw-zenoh`.
 #
-# Builds the peer (its own cargo workspace, `cargo build --locked`), picks a free loopback
+# Builds the peer (`cargo build --workspace --locked` in ros2/peers), picks a free loopback
 # port, starts the peer first (it publishes /map TRANSIENT_LOCAL before the service exists),
 # then the service listening on that port with multicast scouting off, waits for the peer
 # and exits with its status (0 when every check passed).
 #
 #   ros2/tests/hiroz/run.sh [PATH_TO_planner-service]
 # default binary: $CARGO_TARGET_DIR (or target)/debug/planner-service.
-# NOMOPP_HIROZ_TARGET_DIR: the peer's target dir (default ros2/hiroz-peer/target).
+# NOMOPP_HIROZ_TARGET_DIR: the peer's target dir (default ros2/peers/target, shared with
+#   the test bridge).
 # NOMOPP_HIROZ_TEST_ROS2: the service's front, rmw-zenoh (default), bridge (the wrong
 #   naming) or none (no front); the last two must make the peer fail.
 # NOMOPP_HIROZ_TIMEOUT (s, default 20), NOMOPP_HIROZ_ROUNDS (default 20),
@@ -18,7 +19,7 @@ here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/../../.." && pwd)
 bin=${1:-${CARGO_TARGET_DIR:-$repo/target}/debug/planner-service}
 [ -x "$bin" ] || { echo "run.sh: no planner-service binary at $bin (cargo build -p planner-service)" >&2; exit 2; }
-peer_dir=$repo/ros2/hiroz-peer
+peer_dir=$repo/ros2/peers
 target=${NOMOPP_HIROZ_TARGET_DIR:-$peer_dir/target}
 front=${NOMOPP_HIROZ_TEST_ROS2:-rmw-zenoh}
 timeout_s=${NOMOPP_HIROZ_TIMEOUT:-20}
@@ -28,9 +29,11 @@ now() { date +%s.%N; }
 since() { awk -v a="$1" -v b="$(now)" 'BEGIN { printf "%.1f", b - a }'; }
 
 t_build=$(now)
-(cd "$peer_dir" && CARGO_TARGET_DIR=$target nice -n 19 cargo build --locked --quiet) \
+# The whole peers' workspace (the test bridge too), as ros2/tests/bridge/run.sh builds it:
+# the same features, so zenoh is built once for both (the bridge needs cmake and libclang-dev).
+(cd "$peer_dir" && CARGO_TARGET_DIR=$target nice -n 19 cargo build --workspace --locked --quiet) \
     || { echo "run.sh: the peer does not build" >&2; exit 2; }
-echo "time build: $(since "$t_build") s (cargo build --locked, $target/debug)"
+echo "time build: $(since "$t_build") s (cargo build --workspace --locked in ros2/peers, $target/debug)"
 peer_bin=$target/debug/nomopp-hiroz-peer
 
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')

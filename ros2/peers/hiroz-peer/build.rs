@@ -7,8 +7,11 @@ use std::path::PathBuf;
 
 fn main() -> anyhow::Result<()> {
     let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR")?);
-    let nav2 = manifest.join("../tests/bridge/nav2_msgs");
-    println!("cargo:rerun-if-changed={}", nav2.join("action/ComputePathToPose.action").display());
+    let nav2 = manifest.join("../../tests/bridge/nav2_msgs");
+    let action = nav2.join("action/ComputePathToPose.action");
+    // hiroz-codegen generates nothing, without an error, from a directory that is not there.
+    anyhow::ensure!(action.is_file(), "no vendored nav2_msgs action at {}", action.display());
+    println!("cargo:rerun-if-changed={}", action.display());
     let out = PathBuf::from(std::env::var("OUT_DIR")?);
     let deps: Vec<PathBuf> = hiroz_codegen::discover_bundled_packages(false)?
         .into_iter()
