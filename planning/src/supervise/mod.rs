@@ -225,10 +225,7 @@ impl Tracker {
         if self.is_silent(id) {
             return None;
         }
-        Some(match w.hold {
-            watch::Hold::None => self.driving(id, w, &st, st.stamp + 2.0 * self.params.horizon_s),
-            _ => self.held(w, &st),
-        })
+        Some(self.predicted(id, w, &st, st.stamp + 2.0 * self.params.horizon_s))
     }
 
     /// Which robots a trigger concerns, and whether only one mover changed for them.

@@ -101,7 +101,7 @@ impl Tracker {
     /// from its speed up to its cruise speed along its path. Made once per state, path
     /// revision and plan, and shared by every robot that yields to it (each made it again
     /// before: a quarter of the tracker's time at 40 robots).
-    pub(super) fn driving(&self, id: &str, w: &Watch, st: &RobotState, until: f64) -> Trajectory {
+    fn driving(&self, id: &str, w: &Watch, st: &RobotState, until: f64) -> Trajectory {
         let key = |p: &Predicted| p.stamp == st.stamp && p.revision == w.revision && p.plan_id == w.plan_id && p.until >= until;
         if let Some(p) = self.predicted.borrow().get(id).filter(|p| key(p)) {
             return p.trajectory.clone();
@@ -115,6 +115,16 @@ impl Tracker {
         let entry = Predicted { stamp: st.stamp, revision: w.revision, plan_id: w.plan_id.clone(), until, trajectory: trajectory.clone() };
         self.predicted.borrow_mut().insert(id.to_string(), entry);
         trajectory
+    }
+
+    /// Robot `id`, on its watch `w` and seen in `st`, as the robots that keep clear of it
+    /// predict it until at least `until`: driving, from its speed up to its cruise speed
+    /// ([`Tracker::driving`]); holding, braking to rest ([`Tracker::held`]).
+    pub(super) fn predicted(&self, id: &str, w: &Watch, st: &RobotState, until: f64) -> Trajectory {
+        match w.hold {
+            Hold::None => self.driving(id, w, st, until),
+            _ => self.held(w, st),
+        }
     }
 
     /// A robot that holds (told to wait or stop), seen in `st`: braking along its path at
@@ -253,12 +263,7 @@ impl Tracker {
                     &fallback
                 }
             };
-            // Driving: from its speed up to its cruise speed; holding: braking to rest.
-            let trajectory = match w.hold {
-                Hold::None => self.driving(other, w, &st, until),
-                _ => self.held(w, &st),
-            };
-            movers.push(Mover { id: other.clone(), trajectory, needs_sensing: false });
+            movers.push(Mover { id: other.clone(), trajectory: self.predicted(other, w, &st, until), needs_sensing: false });
         }
         movers
     }
