@@ -16,6 +16,9 @@
 //! cancelled; a plan whose thread still has not returned a moment later is abandoned: its
 //! [`Admitted::run`] returns [`JobError::Abandoned`] (answered `timeout`) and the thread is
 //! left to the process's exit instead of holding it.
+//!
+//! Plans run below the tracker's priority ([`PLAN_NICE`]): a search can wait, a Replan that
+//! keeps two robots apart cannot.
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -46,6 +49,36 @@ impl Abandon {
                 return;
             }
             notified.await;
+        }
+    }
+}
+
+/// Nice value the threads that run plans take (Linux), so that on a loaded machine the
+/// tracker's decisions, which keep robots apart, get the CPU before a search does: with 40
+/// robots on two cores, the searches of robots re-planning in a jam took more of the CPU
+/// than the tracker got, and its Replans landed up to seconds of world time late.
+pub const PLAN_NICE: i32 = 10;
+
+/// Lowers the calling thread's priority to [`PLAN_NICE`], once per thread (a blocking thread
+/// is reused; it stays lowered, which suits the background work that shares it). On Linux
+/// the nice value is the thread's own. Elsewhere, and where the call fails, nothing changes
+/// (logged once per thread).
+fn yield_to_tracker() {
+    thread_local! {
+        static LOWERED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    }
+    if LOWERED.with(|l| l.replace(true)) {
+        return;
+    }
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: gettid and setpriority take plain integers and touch no memory of ours.
+        let ok = unsafe {
+            let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+            libc::setpriority(libc::PRIO_PROCESS, tid, PLAN_NICE) == 0
+        };
+        if !ok {
+            tracing::warn!(nice = PLAN_NICE, error = %std::io::Error::last_os_error(), "could not lower a planning thread's priority");
         }
     }
 }
@@ -194,6 +227,10 @@ impl Admitted {
         let _slot = tokio::select! {
             slot = self.running.clone().acquire_owned() => slot.map_err(|_| JobError::Closed)?,
             () = self.abandon.wait() => return Err(JobError::Abandoned),
+        };
+        let job = move || {
+            yield_to_tracker();
+            job()
         };
         let joined = tokio::select! {
             joined = tokio::task::spawn_blocking(job) => joined,
