@@ -22,7 +22,9 @@
 //! along its own plan from its last state. The robot with the greater id yields (detours or
 //! waits) to the one with the smaller id, which ignores it while it drives, so two robots
 //! never both swerve and the outcome does not depend on message order. A yielding robot
-//! that holds still (waiting or stopped) is a standing disc to everyone. A yielding robot
+//! that holds still (waiting or stopped) is a standing disc to everyone, and so is any robot
+//! that has stood still for [`movers::STANDING_GRACE_S`] though free to drive (one waiting
+//! for a plan of its own): robots are predicted by what they do, not by what they were told. A yielding robot
 //! re-planned away from one it yields to, which stood touching its start
 //! ([`TrackedPlan::backs_off_from`]), is predicted along that plan by the one it backs away
 //! from while the two are near: two robots jammed nose to nose or side by side then part
@@ -108,6 +110,9 @@ pub struct Tracker {
     /// Each driving robot's predicted trajectory, made once per state and shared by every
     /// robot that yields to it ([`movers::Predicted`]).
     predicted: std::cell::RefCell<HashMap<String, movers::Predicted>>,
+    /// Per tracked robot standing still: the stamp of the first state of its standstill
+    /// ([`Tracker::stands_still`]).
+    standing_since: HashMap<String, f64>,
 }
 
 impl Tracker {
@@ -127,6 +132,7 @@ impl Tracker {
             cycles_broken: 0,
             looks_ruled_out: 0,
             predicted: std::cell::RefCell::new(HashMap::new()),
+            standing_since: HashMap::new(),
         }
     }
 
@@ -144,6 +150,7 @@ impl Tracker {
             self.watches.remove(robot_id);
             self.clocks.remove(robot_id);
             self.predicted.get_mut().remove(robot_id);
+            self.standing_since.remove(robot_id);
             self.schedule.remove(robot_id);
             return false;
         };
@@ -171,6 +178,7 @@ impl Tracker {
             // Clocks are kept for tracked robots only (the map of them stays bounded).
             if let Some(st) = world.robot_state(id).filter(|_| world.tracked_plan(id).is_some()) {
                 self.clocks.entry(id.clone()).and_modify(|c| c.observe(st.stamp, arrived_s)).or_insert_with(|| StateClock::new(st.stamp, arrived_s));
+                self.observe_standing(id, &st);
             }
         }
         match trigger {

@@ -4,6 +4,7 @@
 use super::view::WorldView;
 use super::watch::{Hold, Watch};
 use super::Tracker;
+use crate::grid::blockers::STANDING_SPEED_MPS;
 use crate::patrol::{PatrolTrack, Sample};
 use crate::predict::{project_onto_measured, SpeedUp, Trajectory};
 use crate::replan::Mover;
@@ -46,6 +47,12 @@ pub const LEADER_RANGE_M: f64 = 5.0;
 
 /// Most heading difference, radians, for a robot ahead to count as driving the same way.
 const LEADER_HEADING_RAD: f64 = std::f64::consts::FRAC_PI_3;
+
+/// World seconds a robot free to drive must have stood still to be predicted standing
+/// ([`Tracker::stands_still`]): longer than a car takes to move off after a `follow` (its
+/// first states after one are still at rest), short against the seconds a robot waits for
+/// a new plan.
+pub const STANDING_GRACE_S: f64 = 0.5;
 
 /// Metres of path left under which a robot counts as arrived (it no longer sets off).
 const ARRIVED_M: f64 = 0.5;
@@ -119,11 +126,33 @@ impl Tracker {
 
     /// Robot `id`, on its watch `w` and seen in `st`, as the robots that keep clear of it
     /// predict it until at least `until`: driving, from its speed up to its cruise speed
-    /// ([`Tracker::driving`]); holding, braking to rest ([`Tracker::held`]).
+    /// ([`Tracker::driving`]); holding, or standing still though free to drive
+    /// ([`Tracker::stands_still`]), braking to rest where it is ([`Tracker::held`]).
     pub(super) fn predicted(&self, id: &str, w: &Watch, st: &RobotState, until: f64) -> Trajectory {
-        match w.hold {
-            Hold::None => self.driving(id, w, st, until),
-            _ => self.held(w, st),
+        if matches!(w.hold, Hold::None) && !self.stands_still(id, st) {
+            self.driving(id, w, st, until)
+        } else {
+            self.held(w, st)
+        }
+    }
+
+    /// Whether robot `id`, seen in `st`, has stood still for [`STANDING_GRACE_S`] of world
+    /// time or more. A robot is predicted by what it does, not by what it was told: one that
+    /// waits for a new plan of its own, or has not taken up a `follow` (a client that was
+    /// asking for a new plan ignores Replans meanwhile), stands where it is. Predicted as
+    /// driving, it was driven into where it stood: ignored by the robots it yields to, and
+    /// passed behind by the ones yielding to it (`fleet-large`).
+    pub(crate) fn stands_still(&self, id: &str, st: &RobotState) -> bool {
+        st.speed.abs() < STANDING_SPEED_MPS && self.standing_since.get(id).is_some_and(|since| st.stamp - since >= STANDING_GRACE_S)
+    }
+
+    /// Notes robot `id`'s state `st` for [`Tracker::stands_still`].
+    pub(super) fn observe_standing(&mut self, id: &str, st: &RobotState) {
+        if st.speed.abs() < STANDING_SPEED_MPS {
+            let since = self.standing_since.entry(id.to_string()).or_insert(st.stamp);
+            *since = since.min(st.stamp);
+        } else {
+            self.standing_since.remove(id);
         }
     }
 
@@ -238,10 +267,23 @@ impl Tracker {
                 // the robot with priority drives into it (one following it down an aisle
                 // did, in the fleet scenario). One that backs away from this one near by is
                 // predicted along its plan below: it is still in the way.
-                let holding = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id && !matches!(w.hold, Hold::None));
-                if let (Some(w), Some(st)) = (holding, world.robot_state(other)) {
-                    movers.push(Mover { id: other.clone(), trajectory: self.held(w, &st), needs_sensing: false });
-                    continue;
+                // So does one that stands still though free to drive ([`Tracker::stands_still`]),
+                // on the plan it was watched on or not.
+                if let Some(st) = world.robot_state(other) {
+                    let watched = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id);
+                    let standing = self.stands_still(other, &st);
+                    match watched {
+                        Some(w) if standing || !matches!(w.hold, Hold::None) => {
+                            movers.push(Mover { id: other.clone(), trajectory: self.held(w, &st), needs_sensing: false });
+                            continue;
+                        }
+                        None if standing => {
+                            let radius = nomopp_proto::msg::RobotParams::radius_m(&plan.robot);
+                            movers.push(Mover { id: other.clone(), trajectory: Trajectory::stationary(st.pose.x, st.pose.y, radius), needs_sensing: false });
+                            continue;
+                        }
+                        _ => {}
+                    }
                 }
                 // One that drives ahead of it in its lane is followed, predicted along its
                 // plan below: ignored, a slower one ahead was caught up with to a few

@@ -293,6 +293,68 @@ fn a_robot_that_yields_is_avoided_once_it_has_stopped_in_the_way() {
     }
 }
 
+#[test]
+fn a_robot_that_yields_and_stands_still_though_free_to_drive_is_avoided() {
+    // r2 (yields to r1) stands across r1's path at x = 8 and was never told to hold: a
+    // client asking for a new plan of its own ignores Replans meanwhile.
+    let path = straight();
+    let world = world_with_robot(&path);
+    let down: Vec<Pose> = (0..=110).map(|i| Pose::new(8.0, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
+    track(&world, "r2", "p2", "floor", &down);
+    let mut t = tracker(reactive());
+    let r2_at = |stamp: f64| RobotState { map_id: "floor".into(), pose: down[60], speed: 0.0, stamp, plan_id: Some("p2".into()), session: None };
+    // Before r1 is heard of, r2's way is clear: it stays free to drive, and stands.
+    for stamp in [0.0, 0.3, 0.6] {
+        world.put_robot_state("r2", r2_at(stamp));
+        assert!(t.handle(&world, &Trigger::RobotState("r2".into())).is_empty());
+    }
+    assert!(t.watches.get("r2").is_some_and(|w| matches!(w.hold, Hold::None)));
+    world.put_robot_state("r1", state(2.0, 0.6));
+    let out: Vec<Replan> = t.handle(&world, &Trigger::RobotState("r1".into())).into_iter().filter(|r| r.robot_id == "r1").collect();
+    assert_eq!(out.len(), 1, "r1 drives into r2: {out:?}");
+    assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r2"));
+    // The stepped judge: a new path keeps two radii (and more) off r2's centre; a wait or a
+    // stop holds r1 short of it.
+    let r = &out[0];
+    if r.action == ReplanAction::Follow {
+        let gap = r.path.iter().map(|p| (p.x - down[60].x).hypot(p.y - down[60].y)).fold(f64::INFINITY, f64::min);
+        assert!(gap > 0.6, "the detour passes {gap} m from the standing robot's centre");
+    }
+}
+
+#[test]
+fn a_robot_with_priority_that_stands_still_though_free_to_drive_is_kept_clear_of() {
+    // r1 stands at the start of its path (x = 2, y = 6) and does not set off. r2, which
+    // yields to it, drives down x = 2.5 through where r1 stands, there at t = 6.5: predicted
+    // driving off at once, r1 would be long gone by then.
+    let path = straight();
+    let world = world_with_robot(&path);
+    let down: Vec<Pose> = (0..=110).map(|i| Pose::new(2.5, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
+    track(&world, "r2", "p2", "floor", &down);
+    let mut t = tracker(reactive());
+    let r1_at = |stamp: f64| RobotState { speed: 0.0, ..state(2.0, stamp) };
+    for stamp in [0.0, 0.3] {
+        world.put_robot_state("r1", r1_at(stamp));
+        t.handle(&world, &Trigger::RobotState("r1".into()));
+    }
+    // Not yet standing long enough: r2's way is clear of r1 driving off.
+    world.put_robot_state("r2", RobotState { map_id: "floor".into(), pose: down[0], speed: 1.0, stamp: 0.3, plan_id: Some("p2".into()), session: None });
+    assert!(t.handle(&world, &Trigger::RobotState("r2".into())).is_empty(), "r1 counted as standing too soon");
+    // r1 has stood for half a second: r2 gives way to it where it stands (told on r1's state).
+    world.put_robot_state("r1", r1_at(0.6));
+    let mut out = t.handle(&world, &Trigger::RobotState("r1".into()));
+    world.put_robot_state("r2", RobotState { map_id: "floor".into(), pose: down[3], speed: 1.0, stamp: 0.6, plan_id: Some("p2".into()), session: None });
+    out.extend(t.handle(&world, &Trigger::RobotState("r2".into())));
+    assert!(!out.is_empty() && out.iter().all(|r| r.robot_id == "r2" && r.reason.obstacle_id.as_deref() == Some("r1")), "r2 drives into r1: {out:?}");
+    // The stepped judge on what r2 was told last: a new path keeps two radii (and more) off
+    // r1's centre; a wait or a stop holds r2 where it is, 5 m away.
+    let last = out.iter().next_back().map(|r| (r.action, r.path.clone()));
+    if let Some((ReplanAction::Follow, path)) = last {
+        let gap = path.iter().map(|p| (p.x - 2.0).hypot(p.y - 6.0)).fold(f64::INFINITY, f64::min);
+        assert!(gap > 0.6, "the detour passes {gap} m from the standing robot's centre");
+    }
+}
+
 /// r1 stands at the start of its path along y = 6 (x from 2); r2, which yields to it, stood
 /// nose to nose with it 1 m ahead and now drives away along r1's path at 0.3 m/s, slower
 /// than r1 will. `backs_off_from` is r2's plan's list.
