@@ -63,8 +63,9 @@ use nomopp_proto::msg::Replan;
 use std::collections::HashMap;
 use std::sync::Arc;
 use watch::Watch;
+use watch::Hold;
 #[cfg(test)]
-use {crate::geom::Pose, nomopp_proto::msg::ReplanAction, watch::Hold};
+use {crate::geom::Pose, nomopp_proto::msg::ReplanAction};
 
 /// World seconds between re-decisions of a stopped robot (each one a sub-path search).
 pub const STOP_RECHECK_S: f64 = 0.5;
@@ -107,6 +108,9 @@ pub struct Tracker {
     cycles_broken: u64,
     /// Looks of a yielding robot at another's state ruled out by [`Tracker::rules_out`].
     looks_ruled_out: u64,
+    /// Looks of a robot at a robot yielding to it that was just told to hold
+    /// ([`Tracker::look_at_new_hold`]).
+    new_holds_looked_at: u64,
     /// Each driving robot's predicted trajectory, made once per state and shared by every
     /// robot that yields to it ([`movers::Predicted`]).
     predicted: std::cell::RefCell<HashMap<String, movers::Predicted>>,
@@ -131,6 +135,7 @@ impl Tracker {
             promotions: 0,
             cycles_broken: 0,
             looks_ruled_out: 0,
+            new_holds_looked_at: 0,
             predicted: std::cell::RefCell::new(HashMap::new()),
             standing_since: HashMap::new(),
         }
@@ -187,6 +192,7 @@ impl Tracker {
             _ => {}
         }
         let map_changed = matches!(trigger, Trigger::Map(_));
+        let mut newly_held = Vec::new();
         for (id, focus) in self.concerned(world, trigger) {
             // Decided here, not in `concerned`: the state's own robot is examined first,
             // and a Replan it gets changes what the others must keep clear of.
@@ -199,7 +205,44 @@ impl Tracker {
             if !self.sync_watch(world, &id) {
                 continue;
             }
+            let was_free = self.watches.get(&id).is_some_and(|w| matches!(w.hold, Hold::None));
             if let Some(r) = self.examine(world, &id, map_changed, focus) {
+                if was_free && self.watches.get(&id).is_some_and(|w| !matches!(w.hold, Hold::None)) {
+                    newly_held.push(id.clone());
+                }
+                publish(r);
+            }
+        }
+        for id in newly_held {
+            self.look_at_new_hold(world, &id, publish);
+        }
+    }
+
+    /// Robot `id` was just told to wait or stop: to the robots it yields to it is now a disc
+    /// braking to rest where it is, no longer a robot keeping out of their way. Each of them
+    /// whose last clear sweep that disc can reach looks at it now, not at its own next state:
+    /// with the tracker behind (40 robots at 20 times real time), that state came up to a
+    /// second of world time later, and a robot with priority drove into one that had stopped
+    /// ahead of it (`fleet-large`). Reactive coordination only: on the schedule a hold is
+    /// taken up at the next re-timing.
+    fn look_at_new_hold(&mut self, world: &dyn WorldView, id: &str, publish: &mut dyn FnMut(Replan)) {
+        if self.params.coordination == Coordination::Schedule {
+            return;
+        }
+        let (Some(plan), Some(held)) = (world.tracked_plan(id), self.predicted_now(world, id)) else { return };
+        for other in world.tracked_robots_on(&plan.map_id) {
+            if other == id || !movers::yields_to(id, &other) {
+                continue;
+            }
+            let Some(w) = self.watches.get(&other) else { continue };
+            if !w.examined || !w.is_clear_and_driving() || w.sweep.as_ref().is_some_and(|sw| !sw.may_meet(&held)) {
+                continue; // holding (its own states re-decide it), or out of reach
+            }
+            if !self.sync_watch(world, &other) {
+                continue;
+            }
+            self.new_holds_looked_at += 1;
+            if let Some(r) = self.examine(world, &other, false, Some(Focus::Robot(id))) {
                 publish(r);
             }
         }

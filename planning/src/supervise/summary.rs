@@ -115,6 +115,12 @@ impl Tracker {
         self.looks_ruled_out
     }
 
+    /// Looks of robots at a robot yielding to them that was just told to wait or stop, taken
+    /// at once instead of at their own next state, so far.
+    pub fn new_holds_looked_at(&self) -> u64 {
+        self.new_holds_looked_at
+    }
+
     /// Full decisions taken so far (each a [`crate::replan::decide`] call: contact prediction
     /// against every mover, and the sub-path and wait searches where one is predicted).
     pub fn decisions(&self) -> u64 {

@@ -355,6 +355,44 @@ fn a_robot_with_priority_that_stands_still_though_free_to_drive_is_kept_clear_of
     }
 }
 
+#[test]
+fn a_robot_told_to_hold_ahead_is_looked_at_at_once_by_the_robot_behind_it() {
+    // r2 (yields to r1) drives 2.5 m ahead of r1 in its lane, both at 1 m/s; a crate standing
+    // 0.75 m ahead of r2 (centre to centre) makes it hold. r1 has not reported since.
+    let path = straight();
+    let world = world_with_robot(&path);
+    let ahead: Vec<Pose> = path.iter().copied().filter(|p| p.x >= 4.5 - 1e-9).collect();
+    track(&world, "r2", "p2", "floor", &ahead);
+    let mut t = tracker(reactive());
+    world.put_robot_state("r1", state(2.0, 0.0));
+    world.put_robot_state("r2", RobotState { plan_id: Some("p2".into()), ..state(4.5, 0.0) });
+    assert!(t.handle(&world, &Trigger::RobotState("r2".into())).is_empty());
+    assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty(), "r1 follows r2 driving on");
+    world.put_obstacle("floor", "crate", Obstacle { x: 5.35, y: 6.0, radius: 0.3, vx: 0.0, vy: 0.0, stamp: 0.1 });
+    world.put_robot_state("r2", RobotState { plan_id: Some("p2".into()), ..state(4.6, 0.1) });
+    let out = t.handle(&world, &Trigger::RobotState("r2".into()));
+    let r2: Vec<&Replan> = out.iter().filter(|r| r.robot_id == "r2").collect();
+    assert!(r2.iter().any(|r| matches!(r.action, ReplanAction::Wait | ReplanAction::Stop)), "the test's obstacle does not hold r2: {out:?}");
+    // r1 is told on r2's state, not at its own next one.
+    let r1: Vec<&Replan> = out.iter().filter(|r| r.robot_id == "r1").collect();
+    assert_eq!(r1.len(), 1, "r1 drives on behind a robot that holds: {out:?}");
+    assert_eq!(r1[0].reason.obstacle_id.as_deref(), Some("r2"));
+    assert_eq!(t.new_holds_looked_at(), 1);
+    // The stepped judge: r1 braking at the tracker's deceleration from 1 m/s, 0.1 s late,
+    // stops short of r2 braking the same way from where it is; a detour keeps off both.
+    let params = ReplanParams::default();
+    let stop_r1 = 2.0 + crate::predict::stopping_distance(1.0, 0.1, params.brake_decel_mps2);
+    let stop_r2 = 4.6 + crate::predict::stopping_distance(1.0, 0.0, params.brake_decel_mps2);
+    let radius = RobotParams::default().radius_m();
+    match r1[0].action {
+        ReplanAction::Follow => {
+            let gap = r1[0].path.iter().filter(|p| p.x > 2.5).map(|p| (p.x - stop_r2).hypot(p.y - 6.0)).fold(f64::INFINITY, f64::min);
+            assert!(gap > 2.0 * radius, "the detour passes {gap} m from r2 at rest");
+        }
+        _ => assert!(stop_r2 - stop_r1 > 2.0 * radius, "r1 at rest at {stop_r1} touches r2 at rest at {stop_r2}"),
+    }
+}
+
 /// r1 stands at the start of its path along y = 6 (x from 2); r2, which yields to it, stood
 /// nose to nose with it 1 m ahead and now drives away along r1's path at 0.3 m/s, slower
 /// than r1 will. `backs_off_from` is r2's plan's list.
