@@ -56,8 +56,11 @@ impl Abandon {
 /// Nice value the threads that run plans take (Linux), so that on a loaded machine the
 /// tracker's decisions, which keep robots apart, get the CPU before a search does: with 40
 /// robots on two cores, the searches of robots re-planning in a jam took more of the CPU
-/// than the tracker got, and its Replans landed up to seconds of world time late.
-pub const PLAN_NICE: i32 = 10;
+/// than the tracker got, and its Replans landed up to seconds of world time late. Not
+/// lower: at nice 10 (a tenth of the CPU against busy normal threads) plans of two such
+/// simulators run side by side waited past the simulator's 15 s query timeout by the
+/// hundred.
+pub const PLAN_NICE: i32 = 5;
 
 /// Lowers the calling thread's priority to [`PLAN_NICE`], once per thread (a blocking thread
 /// is reused; it stays lowered, which suits the background work that shares it). On Linux
