@@ -24,8 +24,9 @@
 //! never both swerve and the outcome does not depend on message order. A yielding robot
 //! that holds still (waiting or stopped) is a standing disc to everyone, and so is any robot
 //! that has stood still for [`movers::STANDING_GRACE_S`] though free to drive (one waiting
-//! for a plan of its own): robots are predicted by what they do, not by what they were told. A yielding robot
-//! re-planned away from one it yields to, which stood touching its start
+//! for a plan of its own): robots are predicted by what they do, not by what they were
+//! told; a robot just told to hold is looked at at once by the robots it yields to
+//! ([`Tracker::look_at_new_hold`]). A yielding robot re-planned away from one it yields to, which stood touching its start
 //! ([`TrackedPlan::backs_off_from`]), is predicted along that plan by the one it backs away
 //! from while the two are near: two robots jammed nose to nose or side by side then part
 //! with the one that has priority held until the other is out of its way.
@@ -62,8 +63,7 @@ use movers::Focus;
 use nomopp_proto::msg::Replan;
 use std::collections::HashMap;
 use std::sync::Arc;
-use watch::Watch;
-use watch::Hold;
+use watch::{Hold, Watch};
 #[cfg(test)]
 use {crate::geom::Pose, nomopp_proto::msg::ReplanAction};
 
