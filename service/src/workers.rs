@@ -56,8 +56,8 @@ impl Abandon {
 /// Nice value the threads that run plans take (Linux), so that on a loaded machine the
 /// tracker's decisions, which keep robots apart, get the CPU before a search does: with 40
 /// robots on two cores, the searches of robots re-planning in a jam took more of the CPU
-/// than the tracker got, and its Replans landed up to seconds of world time late. Not
-/// lower: at nice 10 (a tenth of the CPU against busy normal threads) plans of two such
+/// than the tracker got, and its Replans landed up to seconds of world time late. Not 10:
+/// at nice 10 (a tenth of the CPU against busy normal threads) plans of two such
 /// simulators run side by side waited past the simulator's 15 s query timeout by the
 /// hundred.
 pub const PLAN_NICE: i32 = 5;
@@ -75,10 +75,12 @@ fn yield_to_tracker() {
     }
     #[cfg(target_os = "linux")]
     {
-        // SAFETY: gettid and setpriority take plain integers and touch no memory of ours.
+        // A thread already nicer (the process started under `nice`) is left as it is.
+        // SAFETY: gettid, getpriority and setpriority take plain integers and touch no
+        // memory of ours.
         let ok = unsafe {
             let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-            libc::setpriority(libc::PRIO_PROCESS, tid, PLAN_NICE) == 0
+            libc::getpriority(libc::PRIO_PROCESS, tid) >= PLAN_NICE || libc::setpriority(libc::PRIO_PROCESS, tid, PLAN_NICE) == 0
         };
         if !ok {
             tracing::warn!(nice = PLAN_NICE, error = %std::io::Error::last_os_error(), "could not lower a planning thread's priority");
@@ -273,6 +275,18 @@ mod tests {
         assert_eq!(a.run(|| 7).await.unwrap(), 7);
         drop(a);
         assert!(tokio::time::timeout(Duration::from_secs(5), pool.drain(Duration::from_secs(1))).await.unwrap());
+    }
+
+    #[cfg(target_os = "linux")]
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn plans_run_below_the_tracker_s_priority() {
+        let pool = Pool::new(1, 1);
+        let a = pool.try_admit().unwrap();
+        // SAFETY: as in `yield_to_tracker`.
+        let nice_here = || unsafe { libc::getpriority(libc::PRIO_PROCESS, libc::syscall(libc::SYS_gettid) as libc::id_t) };
+        let outside = nice_here();
+        let inside = a.run(nice_here).await.unwrap();
+        assert!(inside >= PLAN_NICE, "a plan ran at nice {inside}, the runtime's thread is at {outside}");
     }
 
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
