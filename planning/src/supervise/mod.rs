@@ -26,10 +26,11 @@
 //! that has stood still for [`movers::STANDING_GRACE_S`] though free to drive (one waiting
 //! for a plan of its own): robots are predicted by what they do, not by what they were
 //! told; a robot just told to hold is looked at at once by the robots it yields to
-//! ([`Tracker::look_at_new_hold`]). A yielding robot re-planned away from one it yields to, which stood touching its start
-//! ([`TrackedPlan::backs_off_from`]), is predicted along that plan by the one it backs away
-//! from while the two are near: two robots jammed nose to nose or side by side then part
-//! with the one that has priority held until the other is out of its way.
+//! ([`Tracker::look_at_new_hold`]). A yielding robot re-planned away from one it yields to,
+//! which stood touching its start ([`TrackedPlan::backs_off_from`]), is predicted along that
+//! plan by the one it backs away from while the two are near: two robots jammed nose to nose
+//! or side by side then part with the one that has priority held until the other is out of
+//! its way.
 //!
 //! **Time** ([`clock`]): decisions are in world time; the injected [`Clock`] only measures
 //! how late a Replan lands, so a test on a [`ManualClock`] is deterministic.
@@ -234,9 +235,9 @@ impl Tracker {
             if other == id || !movers::yields_to(id, &other) {
                 continue;
             }
-            let Some(w) = self.watches.get(&other) else { continue };
-            if !w.examined || !w.is_clear_and_driving() || w.sweep.as_ref().is_some_and(|sw| !sw.may_meet(&held)) {
-                continue; // holding (its own states re-decide it), or out of reach
+            // Holding, or out of reach (one never examined is looked at, as on any update).
+            if self.watches.get(&other).is_none_or(|w| w.needs_no_look(|sweep| !sweep.may_meet(&held))) {
+                continue;
             }
             if !self.sync_watch(world, &other) {
                 continue;
@@ -257,15 +258,9 @@ impl Tracker {
         if !movers::yields_to(id, other) {
             return false; // it backs away from `other`: always checked
         }
-        let Some(w) = self.watches.get(id).filter(|w| w.examined) else { return false };
-        if !w.is_clear_and_driving() {
-            return true;
-        }
-        let Some(sweep) = w.sweep.as_ref() else { return false };
-        match self.predicted_now(world, other) {
-            Some(t) => !sweep.may_meet(&t),
-            None => false,
-        }
+        self.watches
+            .get(id)
+            .is_some_and(|w| w.needs_no_look(|sweep| self.predicted_now(world, other).is_some_and(|t| !sweep.may_meet(&t))))
     }
 
     /// Robot `id` as the robots that yield to it predict it from its last state, if it is
@@ -315,10 +310,7 @@ impl Tracker {
                 let moved = world
                     .obstacle(map_id, oid)
                     .map(|o| self.obstacle_trajectory(map_id, oid, &o, o.stamp + 3.0 * self.params.horizon_s + SWEEP_SLACK_S));
-                let unconcerned = |w: &Watch| {
-                    w.examined
-                        && (!w.is_clear_and_driving() || moved.as_ref().zip(w.sweep.as_ref()).is_some_and(|(m, sw)| !sw.may_meet(m)))
-                };
+                let unconcerned = |w: &Watch| w.needs_no_look(|sweep| moved.as_ref().is_some_and(|m| !sweep.may_meet(m)));
                 world
                     .tracked_robots_on(map_id)
                     .into_iter()

@@ -151,4 +151,12 @@ impl Watch {
     pub fn is_clear_and_driving(&self) -> bool {
         self.clear && matches!(self.hold, Hold::None)
     }
+
+    /// Whether a single mover's change leaves this robot alone without a look: it was
+    /// examined, and it holds (its own states re-decide it) or `sweep_misses` says its last
+    /// clear sweep stays apart from the mover's new motion (asked only then, so a caller's
+    /// prediction is made only when needed).
+    pub fn needs_no_look(&self, sweep_misses: impl FnOnce(&BroadPhase) -> bool) -> bool {
+        self.examined && (!self.is_clear_and_driving() || self.sweep.as_ref().is_some_and(sweep_misses))
+    }
 }
