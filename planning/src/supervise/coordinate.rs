@@ -188,8 +188,7 @@ impl Tracker {
             let w = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id);
             // Holding: braking to rest where it is (standing, when not watched).
             let standing = |movers: &mut Vec<Mover>| {
-                let trajectory = w.map_or_else(|| Trajectory::stationary(st.pose.x, st.pose.y, radius), |w| self.held(w, &st));
-                movers.push(Mover { id: other.clone(), trajectory, needs_sensing: false });
+                movers.push(Mover { id: other.clone(), trajectory: self.coming_to_rest(w, &st, radius), needs_sensing: false });
             };
             let holding = w.is_some_and(|w| !matches!(w.hold, Hold::None) && !w.waiting_for.as_ref().is_some_and(|f| f.scheduled));
             if self.schedule.gives_way(id, other) {

@@ -165,6 +165,13 @@ impl Tracker {
         Trajectory::braking_along(&w.path, &w.arc, s0, (st.pose.x, st.pose.y), st.stamp, st.speed.abs(), self.params.brake_decel_mps2, w.robot.radius_m)
     }
 
+    /// A robot of radius `radius` that holds or stands, seen in `st`: braking to rest along
+    /// the path it is watched on, `w` ([`Tracker::held`]), standing where it is when not
+    /// watched on the plan it follows.
+    pub(crate) fn coming_to_rest(&self, w: Option<&Watch>, st: &RobotState, radius: f64) -> Trajectory {
+        w.map_or_else(|| Trajectory::stationary(st.pose.x, st.pose.y, radius), |w| self.held(w, st))
+    }
+
     /// Adds an obstacle's update to its track (or drops the track with the obstacle).
     pub(crate) fn observe_obstacle(&mut self, world: &dyn WorldView, map_id: &str, oid: &str) {
         let Some(o) = world.obstacle(map_id, oid) else {
@@ -265,24 +272,16 @@ impl Tracker {
                 // while it drives. One that holds still (waiting, or stopped for want of
                 // anything better) stands where it is until told otherwise: an obstacle, or
                 // the robot with priority drives into it (one following it down an aisle
-                // did, in the fleet scenario). One that backs away from this one near by is
-                // predicted along its plan below: it is still in the way.
-                // So does one that stands still though free to drive ([`Tracker::stands_still`]),
-                // on the plan it was watched on or not.
+                // did, in the fleet scenario). So does one that stands still though free to
+                // drive ([`Tracker::stands_still`]), watched on the plan it follows or not.
+                // One that backs away from this one near by is predicted along its plan
+                // below: it is still in the way.
                 if let Some(st) = world.robot_state(other) {
                     let watched = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id);
-                    let standing = self.stands_still(other, &st);
-                    match watched {
-                        Some(w) if standing || !matches!(w.hold, Hold::None) => {
-                            movers.push(Mover { id: other.clone(), trajectory: self.held(w, &st), needs_sensing: false });
-                            continue;
-                        }
-                        None if standing => {
-                            let radius = nomopp_proto::msg::RobotParams::radius_m(&plan.robot);
-                            movers.push(Mover { id: other.clone(), trajectory: Trajectory::stationary(st.pose.x, st.pose.y, radius), needs_sensing: false });
-                            continue;
-                        }
-                        _ => {}
+                    if self.stands_still(other, &st) || watched.is_some_and(|w| !matches!(w.hold, Hold::None)) {
+                        let radius = nomopp_proto::msg::RobotParams::radius_m(&plan.robot);
+                        movers.push(Mover { id: other.clone(), trajectory: self.coming_to_rest(watched, &st, radius), needs_sensing: false });
+                        continue;
                     }
                 }
                 // One that drives ahead of it in its lane is followed, predicted along its
