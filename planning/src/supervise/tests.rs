@@ -106,6 +106,22 @@ fn straight() -> Vec<Pose> {
     (0..=250).map(|i| Pose::new(2.0 + i as f64 * 0.1, 6.0, 0.0)).collect()
 }
 
+/// The stepped judge of a Replan `r` to a robot seen at `at`, driving at 1 m/s along its
+/// heading, that must keep off a robot at rest at `centre`: a new path keeps more than two
+/// radii off it; a wait or a stop brings the robot to rest (braking at the tracker's
+/// deceleration, 0.1 s late) more than two radii from it.
+fn assert_keeps_off(r: &Replan, at: Pose, centre: (f64, f64)) {
+    let two_radii = 2.0 * RobotParams::default().radius_m();
+    if r.action == ReplanAction::Follow {
+        let gap = r.path.iter().map(|p| (p.x - centre.0).hypot(p.y - centre.1)).fold(f64::INFINITY, f64::min);
+        assert!(gap > two_radii, "the detour passes {gap} m from the centre of the robot at rest");
+    } else {
+        let d = crate::predict::stopping_distance(1.0, 0.1, ReplanParams::default().brake_decel_mps2);
+        let gap = (at.x + d * at.theta.cos() - centre.0).hypot(at.y + d * at.theta.sin() - centre.1);
+        assert!(gap > two_radii, "{:?}: at rest {gap} m from the centre of the robot at rest", r.action);
+    }
+}
+
 #[test]
 fn nothing_is_pushed_while_nothing_threatens() {
     let path = straight();
@@ -285,12 +301,8 @@ fn a_robot_that_yields_is_avoided_once_it_has_stopped_in_the_way() {
     let out: Vec<Replan> = t.handle(&world, &Trigger::RobotState("r1".into())).into_iter().filter(|r| r.robot_id == "r1").collect();
     assert_eq!(out.len(), 1, "{out:?}");
     assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r2"));
-    // Whatever r1 is told keeps it off r2's disc: judged by stepping the new path.
-    let r = &out[0];
-    if r.action == ReplanAction::Follow {
-        let gap = r.path.iter().map(|p| (p.x - down[60].x).hypot(p.y - down[60].y)).fold(f64::INFINITY, f64::min);
-        assert!(gap > 0.6, "the detour passes {gap} m from the stopped robot's centre");
-    }
+    // Whatever r1 is told keeps it off r2's disc.
+    assert_keeps_off(&out[0], state(2.1, 0.1).pose, (down[60].x, down[60].y));
 }
 
 #[test]
@@ -313,13 +325,7 @@ fn a_robot_that_yields_and_stands_still_though_free_to_drive_is_avoided() {
     let out: Vec<Replan> = t.handle(&world, &Trigger::RobotState("r1".into())).into_iter().filter(|r| r.robot_id == "r1").collect();
     assert_eq!(out.len(), 1, "r1 drives into r2: {out:?}");
     assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r2"));
-    // The stepped judge: a new path keeps two radii (and more) off r2's centre; a wait or a
-    // stop holds r1 short of it.
-    let r = &out[0];
-    if r.action == ReplanAction::Follow {
-        let gap = r.path.iter().map(|p| (p.x - down[60].x).hypot(p.y - down[60].y)).fold(f64::INFINITY, f64::min);
-        assert!(gap > 0.6, "the detour passes {gap} m from the standing robot's centre");
-    }
+    assert_keeps_off(&out[0], state(2.0, 0.6).pose, (down[60].x, down[60].y));
 }
 
 #[test]
@@ -346,12 +352,9 @@ fn a_robot_with_priority_that_stands_still_though_free_to_drive_is_kept_clear_of
     world.put_robot_state("r2", RobotState { map_id: "floor".into(), pose: down[3], speed: 1.0, stamp: 0.6, plan_id: Some("p2".into()), session: None });
     out.extend(t.handle(&world, &Trigger::RobotState("r2".into())));
     assert!(!out.is_empty() && out.iter().all(|r| r.robot_id == "r2" && r.reason.obstacle_id.as_deref() == Some("r1")), "r2 drives into r1: {out:?}");
-    // The stepped judge on what r2 was told last: a new path keeps two radii (and more) off
-    // r1's centre; a wait or a stop holds r2 where it is, 5 m away.
-    let last = out.iter().next_back().map(|r| (r.action, r.path.clone()));
-    if let Some((ReplanAction::Follow, path)) = last {
-        let gap = path.iter().map(|p| (p.x - 2.0).hypot(p.y - 6.0)).fold(f64::INFINITY, f64::min);
-        assert!(gap > 0.6, "the detour passes {gap} m from the standing robot's centre");
+    // Judged on what r2 was told last.
+    if let Some(last) = out.last() {
+        assert_keeps_off(last, down[3], (2.0, 6.0));
     }
 }
 
@@ -378,19 +381,9 @@ fn a_robot_told_to_hold_ahead_is_looked_at_at_once_by_the_robot_behind_it() {
     assert_eq!(r1.len(), 1, "r1 drives on behind a robot that holds: {out:?}");
     assert_eq!(r1[0].reason.obstacle_id.as_deref(), Some("r2"));
     assert_eq!(t.new_holds_looked_at(), 1);
-    // The stepped judge: r1 braking at the tracker's deceleration from 1 m/s, 0.1 s late,
-    // stops short of r2 braking the same way from where it is; a detour keeps off both.
-    let params = ReplanParams::default();
-    let stop_r1 = 2.0 + crate::predict::stopping_distance(1.0, 0.1, params.brake_decel_mps2);
-    let stop_r2 = 4.6 + crate::predict::stopping_distance(1.0, 0.0, params.brake_decel_mps2);
-    let radius = RobotParams::default().radius_m();
-    match r1[0].action {
-        ReplanAction::Follow => {
-            let gap = r1[0].path.iter().filter(|p| p.x > 2.5).map(|p| (p.x - stop_r2).hypot(p.y - 6.0)).fold(f64::INFINITY, f64::min);
-            assert!(gap > 2.0 * radius, "the detour passes {gap} m from r2 at rest");
-        }
-        _ => assert!(stop_r2 - stop_r1 > 2.0 * radius, "r1 at rest at {stop_r1} touches r2 at rest at {stop_r2}"),
-    }
+    // Judged against r2 at rest, braking the same way from where it is.
+    let stop_r2 = 4.6 + crate::predict::stopping_distance(1.0, 0.0, ReplanParams::default().brake_decel_mps2);
+    assert_keeps_off(r1[0], state(2.0, 0.0).pose, (stop_r2, 6.0));
 }
 
 /// r1 stands at the start of its path along y = 6 (x from 2); r2, which yields to it, stood
@@ -579,11 +572,7 @@ fn a_robot_gone_silent_stands_where_it_was_last_seen() {
     assert_eq!(out.len(), 1, "{out:?}");
     assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r0"));
     // Whatever r1 is told keeps its disc off r0's, standing at x = 10.
-    let r = &out[0];
-    if r.action == ReplanAction::Follow {
-        let gap = r.path.iter().map(|p| (p.x - 10.0).hypot(p.y - 6.0)).fold(f64::INFINITY, f64::min);
-        assert!(gap > 0.6, "the detour passes {gap} m from the silent robot's centre");
-    }
+    assert_keeps_off(&out[0], state(2.2, 0.2).pose, (10.0, 6.0));
 }
 
 mod fleet;
