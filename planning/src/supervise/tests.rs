@@ -102,6 +102,11 @@ fn state(x: f64, stamp: f64) -> RobotState {
     RobotState { map_id: "floor".into(), pose: Pose::new(x, 6.0, 0.0), speed: 1.0, stamp, plan_id: Some("p1".into()), session: None }
 }
 
+/// A path down x = `x` from y = 12 to y = 1, across [`straight`] at y = 6 (pose 60).
+fn down_across(x: f64) -> Vec<Pose> {
+    (0..=110).map(|i| Pose::new(x, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect()
+}
+
 fn straight() -> Vec<Pose> {
     (0..=250).map(|i| Pose::new(2.0 + i as f64 * 0.1, 6.0, 0.0)).collect()
 }
@@ -230,7 +235,7 @@ fn two_robots_crossing_resolve_by_priority() {
     let path = straight();
     let world = world_with_robot(&path);
     // r2 drives down across r1's path at x = 8, both reaching (8, 6) at t = 6.
-    let down: Vec<Pose> = (0..=110).map(|i| Pose::new(8.0, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
+    let down = down_across(8.0);
     track(&world, "r2", "p2", "floor", &down);
     world.put_robot_state("r1", state(2.0, 0.0));
     world.put_robot_state("r2", RobotState { map_id: "floor".into(), pose: down[0], speed: 1.0, stamp: 0.0, plan_id: Some("p2".into()), session: None });
@@ -252,7 +257,7 @@ fn a_state_is_looked_at_only_by_the_yielding_robots_its_prediction_can_reach() {
     // r2 drives west along y = 11, far from r1's lane; r3 drives down across r1's path at
     // x = 8, both reaching (8, 6) at t = 6. Both yield to r1.
     let west: Vec<Pose> = (0..=130).map(|i| Pose::new(28.0 - i as f64 * 0.1, 11.0, std::f64::consts::PI)).collect();
-    let down: Vec<Pose> = (0..=110).map(|i| Pose::new(8.0, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
+    let down = down_across(8.0);
     track(&world, "r2", "p2", "floor", &west);
     track(&world, "r3", "p3", "floor", &down);
     let at = |pose: Pose, plan: &str| RobotState { map_id: "floor".into(), pose, speed: 1.0, stamp: 0.0, plan_id: Some(plan.into()), session: None };
@@ -283,7 +288,7 @@ fn a_robot_that_yields_is_avoided_once_it_has_stopped_in_the_way() {
     let path = straight();
     let world = world_with_robot(&path);
     // r2 (yields to r1) stands on r1's path at x = 8, across it.
-    let down: Vec<Pose> = (0..=110).map(|i| Pose::new(8.0, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
+    let down = down_across(8.0);
     track(&world, "r2", "p2", "floor", &down);
     let r2_state = RobotState { map_id: "floor".into(), pose: down[60], speed: 0.0, stamp: 0.0, plan_id: Some("p2".into()), session: None };
     world.put_robot_state("r2", r2_state);
@@ -311,7 +316,7 @@ fn a_robot_that_yields_and_stands_still_though_free_to_drive_is_avoided() {
     // client asking for a new plan of its own ignores Replans meanwhile.
     let path = straight();
     let world = world_with_robot(&path);
-    let down: Vec<Pose> = (0..=110).map(|i| Pose::new(8.0, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
+    let down = down_across(8.0);
     track(&world, "r2", "p2", "floor", &down);
     let mut t = tracker(reactive());
     let r2_at = |stamp: f64| RobotState { map_id: "floor".into(), pose: down[60], speed: 0.0, stamp, plan_id: Some("p2".into()), session: None };
@@ -335,7 +340,7 @@ fn a_robot_with_priority_that_stands_still_though_free_to_drive_is_kept_clear_of
     // driving off at once, r1 would be long gone by then.
     let path = straight();
     let world = world_with_robot(&path);
-    let down: Vec<Pose> = (0..=110).map(|i| Pose::new(2.5, 12.0 - i as f64 * 0.1, -std::f64::consts::FRAC_PI_2)).collect();
+    let down = down_across(2.5);
     track(&world, "r2", "p2", "floor", &down);
     let mut t = tracker(reactive());
     let r1_at = |stamp: f64| RobotState { speed: 0.0, ..state(2.0, stamp) };
