@@ -185,6 +185,10 @@ impl Tracker {
                 movers.push(Mover { id: other.clone(), trajectory: Trajectory::stationary(st.pose.x, st.pose.y, radius), needs_sensing: false });
                 continue;
             }
+            if super::movers::follows_another_plan(&st, &plan) {
+                movers.push(Mover { id: other.clone(), trajectory: super::movers::by_its_state(&st, radius), needs_sensing: false });
+                continue;
+            }
             let w = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id);
             // Holding: braking to rest where it is (standing, when not watched).
             let standing = |movers: &mut Vec<Mover>| {
@@ -204,6 +208,7 @@ impl Tracker {
                 standing(&mut movers);
             }
         }
+        movers.extend(super::movers::unwatched_robots(world, id, map_id));
         movers
     }
 

@@ -234,8 +234,9 @@ impl Tracker {
     /// The movers robot `id` must keep clear of until world time `until`: obstacles on its
     /// map, and the tracked robots it yields to, predicted along their plans (and a robot
     /// that yields to it but backs away from it near by, [`BACK_OFF_RANGE_M`], or drives
-    /// ahead of it in its lane, [`Tracker::leads`]; one that holds, braking to rest). With a
-    /// `focus`, only that one mover.
+    /// ahead of it in its lane, [`Tracker::leads`]; one that holds, braking to rest), and
+    /// the robots that follow no plan it watches ([`unwatched_robots`]). With a `focus`, only
+    /// that one mover.
     pub(crate) fn movers_for(&self, world: &dyn WorldView, id: &str, map_id: &str, until: f64, focus: Option<Focus<'_>>) -> Vec<Mover> {
         let obstacles = match focus {
             Some(Focus::Obstacle(f)) => world.obstacle(map_id, f).map(|o| vec![(f.to_string(), o)]).unwrap_or_default(),
@@ -264,6 +265,12 @@ impl Tracker {
                     let radius = nomopp_proto::msg::RobotParams::radius_m(&plan.robot);
                     movers.push(Mover { id: other.clone(), trajectory: Trajectory::stationary(st.pose.x, st.pose.y, radius), needs_sensing: false });
                 }
+                continue;
+            }
+            // One whose state follows another plan than its tracked one is predicted by
+            // what it does ([`by_its_state`]).
+            if let Some(st) = world.robot_state(other).filter(|st| follows_another_plan(st, &plan)) {
+                movers.push(Mover { id: other.clone(), trajectory: by_its_state(&st, nomopp_proto::msg::RobotParams::radius_m(&plan.robot)), needs_sensing: false });
                 continue;
             }
             let backing_off = || plan.backs_off_from.iter().any(|b| b == id) && within_back_off_range(world, other, id);
@@ -306,8 +313,42 @@ impl Tracker {
             };
             movers.push(Mover { id: other.clone(), trajectory: self.predicted(other, w, &st, until), needs_sensing: false });
         }
+        if focus.is_none() {
+            movers.extend(unwatched_robots(world, id, map_id));
+        }
         movers
     }
+}
+
+/// Whether robot state `st` follows another plan than `plan`, its robot's tracked one.
+pub(crate) fn follows_another_plan(st: &RobotState, plan: &super::TrackedPlan) -> bool {
+    st.plan_id.as_deref().is_some_and(|p| p != plan.plan_id)
+}
+
+/// A robot that follows no plan the service watches, predicted as the others keep clear of
+/// it: by what it does, as the contract predicts an obstacle. Straight on at its speed
+/// along its heading, or standing where it is below [`STANDING_SPEED_MPS`].
+pub(crate) fn by_its_state(st: &RobotState, radius: f64) -> Trajectory {
+    if st.speed.abs() < STANDING_SPEED_MPS {
+        return Trajectory::stationary(st.pose.x, st.pose.y, radius);
+    }
+    let (vx, vy) = (st.speed * st.pose.theta.cos(), st.speed * st.pose.theta.sin());
+    Trajectory::linear(st.pose.x, st.pose.y, vx, vy, st.stamp, radius)
+}
+
+/// The robots on `map_id` other than `id` with a state and no tracked plan, as movers
+/// everyone keeps clear of, whatever the priorities ([`by_its_state`], of the contract's
+/// default radius): a robot whose first plan was refused stands at its start, one planned
+/// elsewhere drives its own way. Left out, they were invisible to the fleet. A robot whose
+/// state follows another plan than its tracked one (an answer it never took up) is
+/// predicted the same way where its plan is looked at.
+pub(crate) fn unwatched_robots(world: &dyn WorldView, id: &str, map_id: &str) -> Vec<Mover> {
+    world
+        .untracked_robots_on(map_id)
+        .into_iter()
+        .filter(|(other, _)| other != id)
+        .map(|(other, st)| Mover { trajectory: by_its_state(&st, nomopp_proto::msg::RobotParams::DEFAULT_RADIUS_M), id: other, needs_sensing: false })
+        .collect()
 }
 
 /// World seconds a shared prediction ([`Tracker::driving`]) is made past what was asked.

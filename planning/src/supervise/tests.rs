@@ -52,6 +52,13 @@ impl WorldView for TestWorld {
     fn tracked_robots_on(&self, map_id: &str) -> Vec<String> {
         self.tracked.lock().unwrap().values().filter(|p| p.map_id == map_id).map(|p| p.robot_id.clone()).collect()
     }
+    fn untracked_robots_on(&self, map_id: &str) -> Vec<(String, RobotState)> {
+        let tracked = self.tracked.lock().unwrap();
+        let mut v: Vec<(String, RobotState)> =
+            self.robots.lock().unwrap().iter().filter(|(id, st)| st.map_id == map_id && !tracked.contains_key(*id)).map(|(id, st)| (id.clone(), st.clone())).collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        v
+    }
     fn obstacle(&self, map_id: &str, obstacle_id: &str) -> Option<Obstacle> {
         self.obstacles.lock().unwrap().get(&(map_id.to_string(), obstacle_id.to_string())).copied()
     }
@@ -361,6 +368,76 @@ fn a_robot_with_priority_that_stands_still_though_free_to_drive_is_kept_clear_of
     if let Some(last) = out.last() {
         assert_keeps_off(last, down[3], (2.0, 6.0));
     }
+}
+
+/// The stepped judge of a Replan `r` to a robot at `at` that drives at 1 m/s (after
+/// standing for a wait; not at all after a stop), against a disc of the default radius
+/// moving straight from `(x, y)` at `(vx, vy)` from the same instant: the closest the two discs come
+/// over 15 s, stepped every 10 ms.
+fn closest_to_a_straight_mover(r: &Replan, at: Pose, (x, y, vx, vy): (f64, f64, f64, f64)) -> f64 {
+    let radius = RobotParams::default().radius_m();
+    let wait = match r.action {
+        ReplanAction::Wait => r.wait_s.unwrap_or(0.0),
+        ReplanAction::Stop => f64::INFINITY,
+        _ => 0.0,
+    };
+    let (s0, _, _) = crate::predict::project_onto_measured(&r.path, &crate::predict::cumulative_arc(&r.path), at.x, at.y, 0);
+    let total = crate::geom::path_length(&r.path);
+    (0..1500)
+        .map(|k| {
+            let dt = k as f64 * 0.01;
+            let (px, py, _) = crate::predict::point_at_arc_length(&r.path, (s0 + (dt - wait).max(0.0)).min(total));
+            let (mx, my) = (x + vx * dt, y + vy * dt);
+            (px - mx).hypot(py - my) - 2.0 * radius
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn a_robot_without_a_tracked_plan_is_kept_clear_of_whatever_its_id() {
+    // r0 would have priority over r1 by id, but has no tracked plan: it reports states only
+    // (its first plan refused, or planned elsewhere). Standing across r1's path at x = 8, it
+    // is a standing disc to r1.
+    let path = straight();
+    let world = world_with_robot(&path);
+    let mut t = tracker(reactive());
+    let r0 = |x: f64, y: f64, speed: f64| RobotState { map_id: "floor".into(), pose: Pose::new(x, y, -std::f64::consts::FRAC_PI_2), speed, stamp: 0.0, plan_id: None, session: None };
+    world.put_robot_state("r0", r0(8.0, 6.0, 0.0));
+    world.put_robot_state("r1", state(2.0, 0.0));
+    let out = t.handle(&world, &Trigger::RobotState("r1".into()));
+    assert_eq!(out.len(), 1, "r1 drives into a robot it does not track: {out:?}");
+    assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r0"));
+    assert_keeps_off(&out[0], state(2.0, 0.0).pose, (8.0, 6.0));
+    // Driving down x = 8 from y = 12 at 1 m/s, it reaches r1's lane when r1 does: predicted straight
+    // on, as an obstacle of the contract, and kept clear of on its true motion.
+    let world = world_with_robot(&path);
+    let mut t = tracker(reactive());
+    world.put_robot_state("r0", r0(8.0, 12.0, 1.0));
+    world.put_robot_state("r1", state(2.0, 0.0));
+    let out = t.handle(&world, &Trigger::RobotState("r1".into()));
+    assert_eq!(out.len(), 1, "{out:?}");
+    assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r0"));
+    let gap = closest_to_a_straight_mover(&out[0], state(2.0, 0.0).pose, (8.0, 12.0, 0.0, -1.0));
+    assert!(gap > 0.0, "{:?}: the discs overlap by {} m", out[0].action, -gap);
+}
+
+#[test]
+fn a_robot_that_follows_another_plan_than_its_tracked_one_is_predicted_by_its_state() {
+    // r2 (yields to r1) is tracked on a path down x = 8, but its states follow a plan the
+    // service does not watch (an answer it took up that was not tracked): it stands across
+    // r1's path, just stopped. Taken along its tracked plan it would keep out of r1's way.
+    let path = straight();
+    let world = world_with_robot(&path);
+    let down = down_across(8.0);
+    track(&world, "r2", "p2", "floor", &down);
+    let mut t = tracker(reactive());
+    world.put_robot_state("r2", RobotState { map_id: "floor".into(), pose: down[60], speed: 0.0, stamp: 0.0, plan_id: Some("p2-untracked".into()), session: None });
+    assert!(t.handle(&world, &Trigger::RobotState("r2".into())).is_empty(), "a robot not following its tracked plan is told nothing");
+    world.put_robot_state("r1", state(2.0, 0.0));
+    let out = t.handle(&world, &Trigger::RobotState("r1".into()));
+    assert_eq!(out.len(), 1, "r1 drives into r2: {out:?}");
+    assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r2"));
+    assert_keeps_off(&out[0], state(2.0, 0.0).pose, (down[60].x, down[60].y));
 }
 
 #[test]

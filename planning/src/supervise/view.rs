@@ -100,6 +100,9 @@ pub trait WorldView {
     fn tracked_plans(&self) -> Vec<TrackedPlan>;
     /// Ids of the robots with a tracked plan on `map_id`, sorted.
     fn tracked_robots_on(&self, map_id: &str) -> Vec<String>;
+    /// The latest states of the robots on `map_id` without a tracked plan,
+    /// `(robot_id, state)`, sorted by id.
+    fn untracked_robots_on(&self, map_id: &str) -> Vec<(String, RobotState)>;
     /// One obstacle of a map.
     fn obstacle(&self, map_id: &str, obstacle_id: &str) -> Option<Obstacle>;
     /// The obstacles on a map, `(obstacle_id, obstacle)`, sorted by id.

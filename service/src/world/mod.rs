@@ -188,6 +188,9 @@ impl WorldView for World {
     fn tracked_robots_on(&self, map_id: &str) -> Vec<String> {
         World::tracked_robots_on(self, map_id)
     }
+    fn untracked_robots_on(&self, map_id: &str) -> Vec<(String, RobotState)> {
+        World::untracked_robots_on(self, map_id)
+    }
     fn obstacle(&self, map_id: &str, obstacle_id: &str) -> Option<Obstacle> {
         World::obstacle(self, map_id, obstacle_id)
     }

@@ -107,6 +107,19 @@ impl World {
         had_state || had_plan
     }
 
+    /// The latest states of the robots on `map_id` without a tracked plan, sorted by id.
+    pub fn untracked_robots_on(&self, map_id: &str) -> Vec<(String, nomopp_proto::msg::RobotState)> {
+        let s = self.lock();
+        let mut v: Vec<_> = s
+            .robots
+            .iter()
+            .filter(|(id, e)| e.state.map_id == map_id && !s.tracked.contains_key(*id))
+            .map(|(id, e)| (id.clone(), e.state.clone()))
+            .collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        v
+    }
+
     /// The latest state of a robot.
     pub fn robot_state(&self, robot_id: &str) -> Option<RobotState> {
         self.lock().robots.get(robot_id).map(|e| e.state.clone())
