@@ -58,9 +58,11 @@ impl Tracker {
         // Only one mover changed. If nothing was to be done before and that one predicts no
         // contact, nothing is to be done now. A robot that is waiting or stopped is not
         // re-decided on other movers' updates: its own next state (10 Hz) does that, which
-        // bounds the cost of a busy map to one full decision per robot state.
+        // bounds the cost of a busy map to one full decision per robot state. One that
+        // drives on into a conflict it could not avoid is checked too
+        // ([`Watch::needs_no_look`]).
         if let Some(f) = focus.filter(|_| watch.examined) {
-            if !watch.is_clear_and_driving() {
+            if !matches!(watch.hold, Hold::None) {
                 return None;
             }
             let one = self.movers_for(world, id, &watch.map_id, until, Some(f));

@@ -441,6 +441,26 @@ fn a_robot_that_follows_another_plan_than_its_tracked_one_is_predicted_by_its_st
 }
 
 #[test]
+fn a_robot_driving_on_into_a_conflict_is_looked_at_on_a_mover_s_update() {
+    // r1 was told to drive on into a conflict it could not avoid (`Decision::Proceed`: no
+    // hold, not clear). A crate then drops 4 m ahead of it: that update concerns it.
+    let path = straight();
+    let world = world_with_robot(&path);
+    let mut t = tracker(reactive());
+    world.put_robot_state("r1", state(2.0, 0.0));
+    assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+    if let Some(w) = t.watches.get_mut("r1") {
+        w.clear = false;
+        w.sweep = None;
+    }
+    world.put_obstacle("floor", "crate", Obstacle { x: 6.0, y: 6.0, radius: 0.3, vx: 0.0, vy: 0.0, stamp: 0.0 });
+    let out = t.handle(&world, &Trigger::Obstacle("floor".into(), "crate".into()));
+    assert_eq!(out.len(), 1, "left to its own next state: {out:?}");
+    assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("crate"));
+    assert_keeps_off(&out[0], state(2.0, 0.0).pose, (6.0, 6.0));
+}
+
+#[test]
 fn a_robot_told_to_hold_ahead_is_looked_at_at_once_by_the_robot_behind_it() {
     // r2 (yields to r1) drives 2.5 m ahead of r1 in its lane, both at 1 m/s; a crate standing
     // 0.75 m ahead of r2 (centre to centre) makes it hold. r1 has not reported since.

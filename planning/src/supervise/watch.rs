@@ -146,17 +146,15 @@ impl Watch {
         self.arc.last().copied().unwrap_or(0.0) - self.arc.get(self.progress_index).copied().unwrap_or(0.0)
     }
 
-    /// Whether the robot is driving with nothing pending: an update of a single mover that
-    /// predicts no contact leaves it alone.
-    pub fn is_clear_and_driving(&self) -> bool {
-        self.clear && matches!(self.hold, Hold::None)
-    }
-
     /// Whether a single mover's change leaves this robot alone without a look: it was
     /// examined, and it holds (its own states re-decide it) or `sweep_misses` says its last
     /// clear sweep stays apart from the mover's new motion (asked only then, so a caller's
-    /// prediction is made only when needed).
+    /// prediction is made only when needed). A robot driving on into a conflict it could
+    /// not avoid (told `follow` on the same path, [`crate::replan::Decision::Proceed`]) is
+    /// always looked at: it is the one a change ahead of it concerns most. Left to its own
+    /// next state, one drove on at 1 m/s into a robot that had stopped in front of it 0.7 s
+    /// of world time before, with the tracker behind (`fleet-large`).
     pub fn needs_no_look(&self, sweep_misses: impl FnOnce(&BroadPhase) -> bool) -> bool {
-        self.examined && (!self.is_clear_and_driving() || self.sweep.as_ref().is_some_and(sweep_misses))
+        self.examined && (!matches!(self.hold, Hold::None) || (self.clear && self.sweep.as_ref().is_some_and(sweep_misses)))
     }
 }
