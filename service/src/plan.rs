@@ -11,9 +11,9 @@
 //! no reply, so the shard that serves the map answers alone.
 use super::ingest::MapLoader;
 use super::settings::Settings;
-use super::stats::ServiceStats;
+use super::stats::{Refusal, ServiceStats};
 use super::workers::{Admitted, JobError, Pool};
-use super::world::{MapVersion, TrackedPlan, World};
+use super::world::{MapVersion, Refused, TrackedPlan, World};
 use nomopp_planning::collision::Env;
 use nomopp_planning::grid::blockers::{self, StandingDisc};
 use nomopp_planning::search::{planner_for_request, Budget, PlanOptions, Problem, RobotModel};
@@ -219,6 +219,8 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
         }
     };
     let planner = planner_for_request(&ext).map_err(|e| e.to_wire())?;
+    // Numbered as it arrives: an answer is tracked only if it is to the robot's last question.
+    let ticket = ext.base.track.then(|| ctx.world.ask_to_track(&robot_id));
     let options = PlanOptions::from_request(&ext);
     let avoid_standing = ext.avoid_standing;
     let req = ext.base;
@@ -280,7 +282,7 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
     }
     let plan_id = ctx.next_plan_id();
     // A partial path ends short of the goal: nothing for local replanning to follow.
-    if req.track && !sol.partial {
+    if let Some(ticket) = ticket.filter(|_| !sol.partial) {
         let tracked = TrackedPlan {
             plan_id: plan_id.clone(),
             robot_id: robot_id.clone(),
@@ -294,8 +296,14 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
             directions: sol.directions.clone().map(Arc::new),
             backs_off_from,
         };
-        if let Err(reason) = ctx.world.track(tracked) {
-            tracing::warn!(robot_id, plan_id, %reason, "plan answered but not tracked");
+        match ctx.world.track_answer(tracked, ticket) {
+            Ok(()) => {}
+            Err(Refused::Superseded) => {
+                // Answered (the querier may still be waiting), but the robot asked again since.
+                let what = format!("robot {robot_id:?} plan {plan_id:?}");
+                ctx.world.stats().refusals.refuse(Refusal::Superseded, &what, "the robot asked for a newer tracked plan meanwhile; answered, not tracked");
+            }
+            Err(reason) => tracing::warn!(robot_id, plan_id, %reason, "plan answered but not tracked"),
         }
     }
     Ok(Some(PlanResponseExt {

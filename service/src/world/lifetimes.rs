@@ -51,6 +51,7 @@ impl World {
         let mut untracked = Vec::new();
         for r in &robots {
             s.robots.remove(r);
+            s.asked.remove(r);
             if s.tracked.remove(r).is_some() {
                 untracked.push(r.clone());
             }

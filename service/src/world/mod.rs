@@ -47,6 +47,7 @@ pub use maps::{Installed, MapTicket};
 use obstacles::ObstacleEntry;
 use robots::RobotEntry;
 pub use robots::{Arrival, RobotRecord};
+pub use tracked::TrackTicket;
 
 /// Where the world hands each change: the tracker's queue, once the service has started it.
 pub type ChangeSink = Arc<dyn Fn(Trigger) + Send + Sync>;
@@ -66,7 +67,8 @@ pub enum Refused {
     /// A limit on how many things are held.
     #[error("limit reached: {0}")]
     Full(String),
-    /// An older map version finished building after a newer one was installed.
+    /// An older map version finished building after a newer one was installed, or a
+    /// tracked plan was answered after its robot had asked for a newer one.
     #[error("superseded by a newer version")]
     Superseded,
 }
@@ -90,7 +92,11 @@ struct State {
     robots: HashMap<String, RobotEntry>,
     /// Tracked plans by robot id: a robot follows one plan, a new one replaces it.
     tracked: HashMap<String, TrackedPlan>,
+    /// Per robot, the ticket of its newest request for a tracked plan
+    /// ([`World::ask_to_track`]): an older request answered later is not tracked.
+    asked: HashMap<String, u64>,
     next_seq: u64,
+    next_ticket: u64,
 }
 
 /// The shared world model. Cheap to share: `Arc<World>`.
@@ -340,6 +346,24 @@ mod tests {
             directions: None,
             backs_off_from: Vec::new(),
         }
+    }
+
+    #[test]
+    fn only_the_answer_to_a_robot_s_newest_tracked_request_is_tracked() {
+        let w = World::new(Limits::default());
+        // Asked twice (the client gave up on the first); the second is answered first.
+        let first = w.ask_to_track("r");
+        let second = w.ask_to_track("r");
+        w.track_answer(tracked("r", "p2"), second).unwrap();
+        assert_eq!(w.track_answer(tracked("r", "p1"), first), Err(Refused::Superseded));
+        assert_eq!(w.tracked_plan("r").map(|p| p.plan_id), Some("p2".into()), "the late answer to the abandoned request is not watched");
+        // In order, each answer replaces the one before; another robot's tickets are its own.
+        let third = w.ask_to_track("r");
+        let other = w.ask_to_track("q");
+        w.track_answer(tracked("r", "p3"), third).unwrap();
+        w.track_answer(tracked("q", "q1"), other).unwrap();
+        assert_eq!(w.tracked_plan("r").map(|p| p.plan_id), Some("p3".into()));
+        assert_eq!(w.tracked_plan("q").map(|p| p.plan_id), Some("q1".into()));
     }
 
     #[test]

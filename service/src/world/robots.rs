@@ -100,6 +100,7 @@ impl World {
         let mut s = self.lock();
         let had_state = s.robots.remove(robot_id).is_some();
         let had_plan = s.tracked.remove(robot_id).is_some();
+        s.asked.remove(robot_id);
         drop(s);
         if had_plan {
             self.changed(Trigger::Plan(robot_id.to_string()));

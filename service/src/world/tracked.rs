@@ -1,16 +1,61 @@
-//! The registry of tracked plans, one per robot, that local replanning watches.
+//! The registry of tracked plans, one per robot, that local replanning watches, and the
+//! tickets that keep it on each robot's newest request.
 use super::{Refused, TrackedPlan, World};
 use nomopp_planning::supervise::Trigger;
 
-
+/// A request for a tracked plan, numbered when it arrived ([`World::ask_to_track`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub struct TrackTicket(u64);
 
 impl World {
+    /// Numbers a request of `robot_id` for a tracked plan as it arrives. Its answer is
+    /// tracked only if no newer request of the robot came in meanwhile
+    /// ([`World::track_answer`]): plans finish out of order (a slow search, a client that
+    /// gave up waiting and asked again), and the robot follows the answer to its last
+    /// question. Tracked, an abandoned answer replaced the plan the robot drove: the
+    /// service watched a path nobody followed, and the robot drove unwatched and unseen by
+    /// the others for the rest of its trip (`fleet-large`, a request left in flight by the
+    /// previous run).
+    pub fn ask_to_track(&self, robot_id: &str) -> TrackTicket {
+        let mut s = self.lock();
+        s.next_ticket += 1;
+        let ticket = s.next_ticket;
+        // Bounded like the robots: entries of robots neither held nor tracked go first.
+        if !s.asked.contains_key(robot_id) && s.asked.len() >= self.limits.max_robots {
+            let st = &mut *s;
+            st.asked.retain(|r, _| st.robots.contains_key(r) || st.tracked.contains_key(r));
+        }
+        if s.asked.contains_key(robot_id) || s.asked.len() < self.limits.max_robots {
+            s.asked.insert(robot_id.to_string(), ticket);
+        }
+        TrackTicket(ticket)
+    }
+
+    /// Registers the answer to the request numbered `ticket`
+    /// ([`World::ask_to_track`]); it replaces the robot's previous plan.
+    ///
+    /// # Errors
+    /// [`Refused::Superseded`] when the robot asked for a tracked plan again after this
+    /// request; as [`World::track`].
+    pub fn track_answer(&self, plan: TrackedPlan, ticket: TrackTicket) -> Result<(), Refused> {
+        let s = self.lock();
+        if s.asked.get(&plan.robot_id).is_some_and(|newest| *newest > ticket.0) {
+            return Err(Refused::Superseded);
+        }
+        self.insert_tracked(s, plan)
+    }
+
     /// Registers a tracked plan; it replaces the robot's previous one.
     ///
     /// # Errors
     /// [`Refused::Full`] for a new robot beyond [`Limits::max_robots`] tracked plans.
     pub fn track(&self, plan: TrackedPlan) -> Result<(), Refused> {
-        let mut s = self.lock();
+        let s = self.lock();
+        self.insert_tracked(s, plan)
+    }
+
+    /// [`World::track`] under the lock already taken.
+    fn insert_tracked(&self, mut s: std::sync::MutexGuard<'_, super::State>, plan: TrackedPlan) -> Result<(), Refused> {
         if !s.tracked.contains_key(&plan.robot_id) && s.tracked.len() >= self.limits.max_robots {
             return Err(Refused::Full(format!("{} tracked plans", self.limits.max_robots)));
         }
