@@ -13,7 +13,7 @@ use super::ingest::MapLoader;
 use super::settings::Settings;
 use super::stats::{Refusal, ServiceStats};
 use super::workers::{Admitted, JobError, Pool};
-use super::world::{MapVersion, Refused, TrackedPlan, World};
+use super::world::{MapVersion, Refused, TrackTicket, TrackedPlan, World};
 use nomopp_planning::collision::Env;
 use nomopp_planning::grid::blockers::{self, StandingDisc};
 use nomopp_planning::search::{planner_for_request, Budget, PlanOptions, Problem, RobotModel};
@@ -132,10 +132,12 @@ pub(crate) fn on_query(ctx: &Arc<PlanContext>, pool: &Pool, query: Query) {
             return;
         }
     }
+    // Numbered here, in the order queries arrive: the tasks below may run in any order.
+    let ticket = ctx.world.number_request();
     let ctx = ctx.clone();
     tokio::spawn(async move {
         let started = Instant::now();
-        let outcome = serve(&ctx, &admitted, robot_id, pending).await;
+        let outcome = serve(&ctx, &admitted, robot_id, pending, ticket).await;
         // The admission slot is freed only once the answer is on its way.
         match outcome {
             Ok(None) => tracing::trace!(key = %query.key_expr(), "plan query for a map this shard does not serve: left to the others"),
@@ -201,7 +203,7 @@ fn standing_discs(world: &World, map_id: &str, robot_id: &str, problem: &Problem
 }
 
 /// Plans one request; `Ok(None)` when it names a map this shard does not serve.
-async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending: Pending) -> Result<Option<PlanResponseExt>, Error> {
+async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending: Pending, ticket: TrackTicket) -> Result<Option<PlanResponseExt>, Error> {
     let (ext, map) = match pending {
         Pending::Decoded(ext, map) => (ext, map),
         Pending::Raw(bytes) => {
@@ -219,8 +221,11 @@ async fn serve(ctx: &PlanContext, admitted: &Admitted, robot_id: String, pending
         }
     };
     let planner = planner_for_request(&ext).map_err(|e| e.to_wire())?;
-    // Numbered as it arrives: an answer is tracked only if it is to the robot's last question.
-    let ticket = ext.base.track.then(|| ctx.world.ask_to_track(&robot_id));
+    // An answer is tracked only if it is to the robot's last question.
+    let ticket = ext.base.track.then(|| {
+        ctx.world.ask_to_track(&robot_id, ticket);
+        ticket
+    });
     let options = PlanOptions::from_request(&ext);
     let avoid_standing = ext.avoid_standing;
     let req = ext.base;

@@ -149,3 +149,28 @@ async fn obstacles_on_made_up_maps_never_blind_the_real_one() {
     assert_eq!(r.reason.obstacle_id.as_deref(), Some("box"));
     h.stop().await.unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_late_answer_to_a_request_asked_again_is_sent_but_not_tracked() {
+    let h = Harness::start(settings("life_superseded")).await;
+    h.put_map("floor", &open_map(300, 120, 0.1)).await;
+    // The first request: RRT*, which keeps improving its path until its samples or its
+    // budget run out (hundreds of milliseconds here).
+    let mut slow = request("floor", "rrt_star", (2.0, 6.0, 0.0), (27.0, 6.0, 0.0));
+    slow["time_limit_s"] = serde_json::json!(2.0);
+    let pending = send_plan(&h.client, h.prefix(), "r1", serde_json::to_vec(&slow).unwrap()).await;
+    // The client gives up on it and asks again: Hybrid-A*, a few milliseconds.
+    let second = tracked_plan(&h, "r1").await;
+    let first = pending.reply().await.expect("the first request is still answered");
+    assert_ne!(first.plan_id, second.plan_id);
+    // A plan is tracked before its reply is sent: both are settled now. Whichever finished
+    // last, the plan watched is the answer to the newest request.
+    assert_eq!(h.world.tracked_plan("r1").map(|p| p.plan_id), Some(second.plan_id.clone()), "the answer to the abandoned request replaced the newer plan");
+    let superseded = refused(&h.world, Refusal::Superseded);
+    eprintln!("first (rrt_star) planned in {:.3} s, second in {:.3} s; superseded {superseded}", first.planning_time_s, second.planning_time_s);
+    if first.planning_time_s > second.planning_time_s + 0.1 {
+        // It finished last: refused, and counted.
+        assert_eq!(superseded, 1);
+    }
+    h.stop().await.unwrap();
+}

@@ -351,15 +351,26 @@ mod tests {
     #[test]
     fn only_the_answer_to_a_robot_s_newest_tracked_request_is_tracked() {
         let w = World::new(Limits::default());
+        let ask = |robot: &str| {
+            let ticket = w.number_request();
+            w.ask_to_track(robot, ticket);
+            ticket
+        };
         // Asked twice (the client gave up on the first); the second is answered first.
-        let first = w.ask_to_track("r");
-        let second = w.ask_to_track("r");
+        let first = ask("r");
+        let second = ask("r");
         w.track_answer(tracked("r", "p2"), second).unwrap();
         assert_eq!(w.track_answer(tracked("r", "p1"), first), Err(Refused::Superseded));
         assert_eq!(w.tracked_plan("r").map(|p| p.plan_id), Some("p2".into()), "the late answer to the abandoned request is not watched");
+        // Numbered in arrival order, noted out of order: the newest number stands.
+        let (older, newer) = (w.number_request(), w.number_request());
+        w.ask_to_track("r", newer);
+        w.ask_to_track("r", older);
+        assert_eq!(w.track_answer(tracked("r", "p-older"), older), Err(Refused::Superseded));
+        w.track_answer(tracked("r", "p-newer"), newer).unwrap();
         // In order, each answer replaces the one before; another robot's tickets are its own.
-        let third = w.ask_to_track("r");
-        let other = w.ask_to_track("q");
+        let third = ask("r");
+        let other = ask("q");
         w.track_answer(tracked("r", "p3"), third).unwrap();
         w.track_answer(tracked("q", "q1"), other).unwrap();
         assert_eq!(w.tracked_plan("r").map(|p| p.plan_id), Some("p3".into()));

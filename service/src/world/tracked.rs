@@ -8,31 +8,38 @@ use nomopp_planning::supervise::Trigger;
 pub struct TrackTicket(u64);
 
 impl World {
-    /// Numbers a request of `robot_id` for a tracked plan as it arrives. Its answer is
-    /// tracked only if no newer request of the robot came in meanwhile
-    /// ([`World::track_answer`]): plans finish out of order (a slow search, a client that
-    /// gave up waiting and asked again), and the robot follows the answer to its last
-    /// question. Tracked, an abandoned answer replaced the plan the robot drove: the
-    /// service watched a path nobody followed, and the robot drove unwatched and unseen by
-    /// the others for the rest of its trip (`fleet-large`, a request left in flight by the
-    /// previous run).
-    pub fn ask_to_track(&self, robot_id: &str) -> TrackTicket {
+    /// Numbers a plan request as it arrives (in the order the queryable hands requests
+    /// over, before anything is spawned or decoded).
+    pub fn number_request(&self) -> TrackTicket {
         let mut s = self.lock();
         s.next_ticket += 1;
-        let ticket = s.next_ticket;
+        TrackTicket(s.next_ticket)
+    }
+
+    /// Notes that the request numbered `ticket` ([`World::number_request`]) asks `robot_id`
+    /// for a tracked plan. Its answer is tracked only if no newer request of the robot asked
+    /// for one too ([`World::track_answer`]): plans finish out of order (a slow search, a
+    /// client that gave up waiting and asked again), and the robot follows the answer to its
+    /// last question. Requests may be noted out of order (each is served on a task of its
+    /// own); the newest number is kept. Tracked, an abandoned answer replaced the plan the
+    /// robot drove: the service watched a path nobody followed, and the robot drove unwatched
+    /// and unseen by the others for the rest of its trip (`fleet-large`, a request left in
+    /// flight by the previous run).
+    pub fn ask_to_track(&self, robot_id: &str, ticket: TrackTicket) {
+        let mut s = self.lock();
         // Bounded like the robots: entries of robots neither held nor tracked go first.
         if !s.asked.contains_key(robot_id) && s.asked.len() >= self.limits.max_robots {
             let st = &mut *s;
             st.asked.retain(|r, _| st.robots.contains_key(r) || st.tracked.contains_key(r));
         }
         if s.asked.contains_key(robot_id) || s.asked.len() < self.limits.max_robots {
-            s.asked.insert(robot_id.to_string(), ticket);
+            let newest = s.asked.entry(robot_id.to_string()).or_insert(ticket.0);
+            *newest = (*newest).max(ticket.0);
         }
-        TrackTicket(ticket)
     }
 
-    /// Registers the answer to the request numbered `ticket`
-    /// ([`World::ask_to_track`]); it replaces the robot's previous plan.
+    /// Registers the answer to the request numbered `ticket` ([`World::ask_to_track`]); it
+    /// replaces the robot's previous plan.
     ///
     /// # Errors
     /// [`Refused::Superseded`] when the robot asked for a tracked plan again after this
