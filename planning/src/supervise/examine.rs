@@ -13,6 +13,11 @@ use crate::search::hybrid_astar::HybridAstar;
 use crate::search::{Budget, Planner, Problem};
 use nomopp_proto::msg::{Replan, ReplanAction};
 
+/// World seconds sooner than predicted at its last decision a contact with the mover a
+/// robot drives on against must come for that mover's update to re-decide it (a state
+/// period and a half: less is the prediction's jitter from one state to the next).
+const PROCEED_SOONER_S: f64 = 0.15;
+
 impl Tracker {
     /// Examines robot `id` after a change (of one mover, with `focus`): the Replan to send,
     /// if any.
@@ -66,7 +71,14 @@ impl Tracker {
                 return None;
             }
             let one = self.movers_for(world, id, &watch.map_id, until, Some(f));
-            earliest_conflict(&watched, &one, &self.params)?;
+            let (c, _, _) = earliest_conflict(&watched, &one, &self.params)?;
+            // Driving on against this very mover: re-decided now only if the contact comes
+            // sooner than it did (the mover braked, stopped, turned in), else at the robot's
+            // own next state. Each such decision tries every way out (2-3 ms); re-made on
+            // every state of the mover too, a few of them held the tracker up in a jam.
+            if watch.proceeding.as_ref().is_some_and(|(m, t)| *m == c.mover_id && state.stamp + c.time_to_collision_s > t - PROCEED_SOONER_S) {
+                return None;
+            }
         }
         // On the schedule: the robot's itinerary against those it gives way to.
         let retimed = scheduled.then(|| self.retime(env, id, &watch, &state, watched.lag_s));

@@ -93,6 +93,10 @@ pub fn settle(w: &mut Watch, decision: &Decision, movers: &[Mover], stamp: f64, 
     w.clear = matches!(decision, Decision::Clear | Decision::Follow { .. });
     w.examined = true;
     w.stopped_by = None;
+    w.proceeding = match decision {
+        Decision::Proceed { conflict } => Some((conflict.mover_id.clone(), stamp + conflict.time_to_collision_s)),
+        _ => None,
+    };
     match decision {
         Decision::Clear if matches!(w.hold, Hold::Stopped(_)) => w.hold = Hold::None,
         Decision::Clear => {

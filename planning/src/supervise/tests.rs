@@ -461,6 +461,32 @@ fn a_robot_driving_on_into_a_conflict_is_looked_at_on_a_mover_s_update() {
 }
 
 #[test]
+fn a_robot_driving_on_against_a_mover_is_re_decided_on_its_update_only_when_contact_comes_sooner() {
+    // r1 drives on against a crate, the contact predicted for t = 3.0 (at 1 m/s from x = 2,
+    // its kept disc meets the crate at x = 6 at about t = 3.3). The crate's update that
+    // changes nothing waits for r1's own next state; one that brings the contact two
+    // seconds sooner is acted on at once.
+    let path = straight();
+    let world = world_with_robot(&path);
+    let mut t = tracker(reactive());
+    world.put_robot_state("r1", state(2.0, 0.0));
+    assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+    if let Some(w) = t.watches.get_mut("r1") {
+        w.clear = false;
+        w.sweep = None;
+        w.proceeding = Some(("crate".into(), 3.0));
+    }
+    let crate_at = |x: f64, stamp: f64| Obstacle { x, y: 6.0, radius: 0.3, vx: 0.0, vy: 0.0, stamp };
+    world.put_obstacle("floor", "crate", crate_at(6.0, 0.0));
+    assert!(t.handle(&world, &Trigger::Obstacle("floor".into(), "crate".into())).is_empty(), "re-decided on an update that changes nothing");
+    world.put_obstacle("floor", "crate", crate_at(4.0, 0.1));
+    let out = t.handle(&world, &Trigger::Obstacle("floor".into(), "crate".into()));
+    assert_eq!(out.len(), 1, "the contact came sooner: {out:?}");
+    assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("crate"));
+    assert_keeps_off(&out[0], state(2.0, 0.0).pose, (4.0, 6.0));
+}
+
+#[test]
 fn a_robot_told_to_hold_ahead_is_looked_at_at_once_by_the_robot_behind_it() {
     // r2 (yields to r1) drives 2.5 m ahead of r1 in its lane, both at 1 m/s; a crate standing
     // 0.75 m ahead of r2 (centre to centre) makes it hold. r1 has not reported since.

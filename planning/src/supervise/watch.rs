@@ -81,6 +81,10 @@ pub struct Watch {
     pub examined_stamp: Option<f64>,
     /// While it holds for a robot: which, and whether on the schedule.
     pub waiting_for: Option<super::coordinate::WaitingFor>,
+    /// Set while it drives on into a conflict it could not avoid
+    /// ([`crate::replan::Decision::Proceed`]): the mover, and the world time of the contact
+    /// predicted then.
+    pub proceeding: Option<(String, f64)>,
 }
 
 /// The planner's robot model, sensor and cruise speed from a request's parameters.
@@ -116,6 +120,7 @@ impl Watch {
             sent: (0, 0, 0),
             examined_stamp: None,
             waiting_for: None,
+            proceeding: None,
         }
     }
 
