@@ -180,15 +180,11 @@ impl Tracker {
                 continue;
             }
             let Some(st) = world.robot_state(other) else { continue };
+            if let Some(m) = self.off_its_plan(&plan, &st) {
+                movers.push(m);
+                continue;
+            }
             let radius = nomopp_proto::msg::RobotParams::radius_m(&plan.robot);
-            if self.is_silent(other) {
-                movers.push(Mover { id: other.clone(), trajectory: Trajectory::stationary(st.pose.x, st.pose.y, radius), needs_sensing: false });
-                continue;
-            }
-            if super::movers::follows_another_plan(&st, &plan) {
-                movers.push(Mover { id: other.clone(), trajectory: super::movers::by_its_state(&st, radius), needs_sensing: false });
-                continue;
-            }
             let w = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id);
             // Holding: braking to rest where it is (standing, when not watched).
             let standing = |movers: &mut Vec<Mover>| {

@@ -172,6 +172,22 @@ impl Tracker {
         w.map_or_else(|| Trajectory::stationary(st.pose.x, st.pose.y, radius), |w| self.held(w, st))
     }
 
+    /// Robot `plan.robot_id`, last seen in `st`, as a mover when it is not predicted along
+    /// its tracked `plan`, whatever its priority: gone silent, it stands where it was last
+    /// seen until it reports again (or the service forgets it); following another plan than
+    /// its tracked one, it is predicted by what it does ([`by_its_state`]).
+    pub(crate) fn off_its_plan(&self, plan: &super::TrackedPlan, st: &RobotState) -> Option<Mover> {
+        let radius = nomopp_proto::msg::RobotParams::radius_m(&plan.robot);
+        let trajectory = if self.is_silent(&plan.robot_id) {
+            Trajectory::stationary(st.pose.x, st.pose.y, radius)
+        } else if follows_another_plan(st, plan) {
+            by_its_state(st, radius)
+        } else {
+            return None;
+        };
+        Some(Mover { id: plan.robot_id.clone(), trajectory, needs_sensing: false })
+    }
+
     /// Adds an obstacle's update to its track (or drops the track with the obstacle).
     pub(crate) fn observe_obstacle(&mut self, world: &dyn WorldView, map_id: &str, oid: &str) {
         let Some(o) = world.obstacle(map_id, oid) else {
@@ -257,20 +273,9 @@ impl Tracker {
             if other.as_str() == id || plan.map_id != map_id {
                 continue;
             }
-            // A robot that has gone silent is not predicted along its plan, whatever its
-            // priority: it stands where it was last seen until it reports again (or the
-            // service forgets it).
-            if self.is_silent(other) {
-                if let Some(st) = world.robot_state(other) {
-                    let radius = nomopp_proto::msg::RobotParams::radius_m(&plan.robot);
-                    movers.push(Mover { id: other.clone(), trajectory: Trajectory::stationary(st.pose.x, st.pose.y, radius), needs_sensing: false });
-                }
-                continue;
-            }
-            // One whose state follows another plan than its tracked one is predicted by
-            // what it does ([`by_its_state`]).
-            if let Some(st) = world.robot_state(other).filter(|st| follows_another_plan(st, &plan)) {
-                movers.push(Mover { id: other.clone(), trajectory: by_its_state(&st, nomopp_proto::msg::RobotParams::radius_m(&plan.robot)), needs_sensing: false });
+            let Some(st) = world.robot_state(other) else { continue };
+            if let Some(m) = self.off_its_plan(&plan, &st) {
+                movers.push(m);
                 continue;
             }
             let backing_off = || plan.backs_off_from.iter().any(|b| b == id) && within_back_off_range(world, other, id);
@@ -283,13 +288,11 @@ impl Tracker {
                 // drive ([`Tracker::stands_still`]), watched on the plan it follows or not.
                 // One that backs away from this one near by is predicted along its plan
                 // below: it is still in the way.
-                if let Some(st) = world.robot_state(other) {
-                    let watched = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id);
-                    if self.stands_still(other, &st) || watched.is_some_and(|w| !matches!(w.hold, Hold::None)) {
-                        let radius = nomopp_proto::msg::RobotParams::radius_m(&plan.robot);
-                        movers.push(Mover { id: other.clone(), trajectory: self.coming_to_rest(watched, &st, radius), needs_sensing: false });
-                        continue;
-                    }
+                let watched = self.watches.get(other).filter(|w| w.plan_id == plan.plan_id);
+                if self.stands_still(other, &st) || watched.is_some_and(|w| !matches!(w.hold, Hold::None)) {
+                    let radius = nomopp_proto::msg::RobotParams::radius_m(&plan.robot);
+                    movers.push(Mover { id: other.clone(), trajectory: self.coming_to_rest(watched, &st, radius), needs_sensing: false });
+                    continue;
                 }
                 // One that drives ahead of it in its lane is followed, predicted along its
                 // plan below: ignored, a slower one ahead was caught up with to a few
@@ -301,7 +304,6 @@ impl Tracker {
             if matches!(focus, Some(Focus::Robot(f)) if f != other) {
                 continue;
             }
-            let Some(st) = world.robot_state(other) else { continue };
             // The other robot's current revision if we watch it, else the plan it was given.
             let fallback;
             let w = match self.watches.get(other).filter(|w| w.plan_id == plan.plan_id) {
@@ -321,7 +323,7 @@ impl Tracker {
 }
 
 /// Whether robot state `st` follows another plan than `plan`, its robot's tracked one.
-pub(crate) fn follows_another_plan(st: &RobotState, plan: &super::TrackedPlan) -> bool {
+fn follows_another_plan(st: &RobotState, plan: &super::TrackedPlan) -> bool {
     st.plan_id.as_deref().is_some_and(|p| p != plan.plan_id)
 }
 
@@ -341,7 +343,7 @@ pub(crate) fn by_its_state(st: &RobotState, radius: f64) -> Trajectory {
 /// default radius): a robot whose first plan was refused stands at its start, one planned
 /// elsewhere drives its own way. Left out, they were invisible to the fleet. A robot whose
 /// state follows another plan than its tracked one (an answer it never took up) is
-/// predicted the same way where its plan is looked at.
+/// predicted the same way where its plan is looked at ([`Tracker::off_its_plan`]).
 pub(crate) fn unwatched_robots(world: &dyn WorldView, id: &str, map_id: &str) -> Vec<Mover> {
     world
         .untracked_robots_on(map_id)
