@@ -440,19 +440,27 @@ fn a_robot_that_follows_another_plan_than_its_tracked_one_is_predicted_by_its_st
     assert_keeps_off(&out[0], state(2.0, 0.0).pose, (down[60].x, down[60].y));
 }
 
-#[test]
-fn a_robot_driving_on_into_a_conflict_is_looked_at_on_a_mover_s_update() {
-    // r1 was told to drive on into a conflict it could not avoid (`Decision::Proceed`: no
-    // hold, not clear). A crate then drops 4 m ahead of it: that update concerns it.
-    let path = straight();
-    let world = world_with_robot(&path);
+/// r1 on [`straight`] at x = 2, examined and clear, then left as a
+/// [`crate::replan::Decision::Proceed`] leaves its watch: driving, not clear, no sweep, and
+/// driving on against `proceeding` (the mover, the world time of the contact).
+fn driving_on(proceeding: Option<(&str, f64)>) -> (TestWorld, Tracker) {
+    let world = world_with_robot(&straight());
     let mut t = tracker(reactive());
     world.put_robot_state("r1", state(2.0, 0.0));
     assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
     if let Some(w) = t.watches.get_mut("r1") {
         w.clear = false;
         w.sweep = None;
+        w.proceeding = proceeding.map(|(m, at)| (m.to_string(), at));
     }
+    (world, t)
+}
+
+#[test]
+fn a_robot_driving_on_into_a_conflict_is_looked_at_on_a_mover_s_update() {
+    // r1 was told to drive on into a conflict it could not avoid (`Decision::Proceed`: no
+    // hold, not clear). A crate then drops 4 m ahead of it: that update concerns it.
+    let (world, mut t) = driving_on(None);
     world.put_obstacle("floor", "crate", Obstacle { x: 6.0, y: 6.0, radius: 0.3, vx: 0.0, vy: 0.0, stamp: 0.0 });
     let out = t.handle(&world, &Trigger::Obstacle("floor".into(), "crate".into()));
     assert_eq!(out.len(), 1, "left to its own next state: {out:?}");
@@ -466,16 +474,7 @@ fn a_robot_driving_on_against_a_mover_is_re_decided_on_its_update_only_when_cont
     // its kept disc meets the crate at x = 6 at about t = 3.3). The crate's update that
     // changes nothing waits for r1's own next state; one that brings the contact two
     // seconds sooner is acted on at once.
-    let path = straight();
-    let world = world_with_robot(&path);
-    let mut t = tracker(reactive());
-    world.put_robot_state("r1", state(2.0, 0.0));
-    assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
-    if let Some(w) = t.watches.get_mut("r1") {
-        w.clear = false;
-        w.sweep = None;
-        w.proceeding = Some(("crate".into(), 3.0));
-    }
+    let (world, mut t) = driving_on(Some(("crate", 3.0)));
     let crate_at = |x: f64, stamp: f64| Obstacle { x, y: 6.0, radius: 0.3, vx: 0.0, vy: 0.0, stamp };
     world.put_obstacle("floor", "crate", crate_at(6.0, 0.0));
     assert!(t.handle(&world, &Trigger::Obstacle("floor".into(), "crate".into())).is_empty(), "re-decided on an update that changes nothing");
