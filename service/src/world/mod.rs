@@ -96,7 +96,6 @@ struct State {
     /// ([`World::ask_to_track`]): an older request answered later is not tracked.
     asked: HashMap<String, u64>,
     next_seq: u64,
-    next_ticket: u64,
 }
 
 /// The shared world model. Cheap to share: `Arc<World>`.
@@ -109,6 +108,9 @@ pub struct World {
     tracker: Mutex<Option<ChangeSink>>,
     /// What the service counts about itself.
     stats: Arc<ServiceStats>,
+    /// The last number a plan request was given ([`World::number_request`]): a counter of
+    /// its own, so numbering a query does not wait for the world's lock.
+    last_request: std::sync::atomic::AtomicU64,
 }
 
 impl std::fmt::Debug for World {
@@ -132,6 +134,7 @@ impl World {
             changes: tokio::sync::watch::channel(0).0,
             tracker: Mutex::new(None),
             stats: Arc::new(ServiceStats::default()),
+            last_request: std::sync::atomic::AtomicU64::new(0),
         }
     }
 

@@ -3,7 +3,7 @@
 use super::{Refused, TrackedPlan, World};
 use nomopp_planning::supervise::Trigger;
 
-/// A request for a tracked plan, numbered when it arrived ([`World::ask_to_track`]).
+/// A plan request's number, given when it arrived ([`World::number_request`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub struct TrackTicket(u64);
 
@@ -11,9 +11,7 @@ impl World {
     /// Numbers a plan request as it arrives (in the order the queryable hands requests
     /// over, before anything is spawned or decoded).
     pub fn number_request(&self) -> TrackTicket {
-        let mut s = self.lock();
-        s.next_ticket += 1;
-        TrackTicket(s.next_ticket)
+        TrackTicket(self.last_request.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1)
     }
 
     /// Notes that the request numbered `ticket` ([`World::number_request`]) asks `robot_id`
