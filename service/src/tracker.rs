@@ -55,12 +55,57 @@ const MAX_PUBLISHED_KNOTS: usize = 400;
 /// Service seconds between two updates of the robots' summaries in the status.
 const SUMMARY_EVERY_S: f64 = 0.1;
 
+/// The schedules waiting to go out, newest per map: the tracker's thread leaves each one
+/// here and goes on, a thread of its own encodes and puts it. Encoding 40 robots'
+/// itineraries and putting them took the tracker 0.5-1.2 ms ten times a second, in the
+/// middle of the fleet's bursts of states (5% of its time at 40 robots, bench
+/// `replan_latency`). A schedule not yet sent when a newer one of its map comes is replaced:
+/// readers want the current one.
+#[derive(Debug, Default)]
+struct ScheduleOutbox {
+    waiting: std::sync::Mutex<(std::collections::BTreeMap<String, Schedule>, bool)>,
+    ready: std::sync::Condvar,
+}
+
+impl ScheduleOutbox {
+    fn lock(&self) -> std::sync::MutexGuard<'_, (std::collections::BTreeMap<String, Schedule>, bool)> {
+        self.waiting.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// Leaves `schedule` to be sent, in place of an unsent one of its map.
+    fn leave(&self, schedule: Schedule) {
+        self.lock().0.insert(schedule.map_id.clone(), schedule);
+        self.ready.notify_one();
+    }
+
+    /// No more schedules come: the sender sends what waits and ends.
+    fn close(&self) {
+        self.lock().1 = true;
+        self.ready.notify_one();
+    }
+
+    /// The schedules waiting, once there is one; `None` once closed and empty.
+    fn take(&self) -> Option<Vec<Schedule>> {
+        let mut w = self.lock();
+        loop {
+            if !w.0.is_empty() {
+                return Some(std::mem::take(&mut w.0).into_values().collect());
+            }
+            if w.1 {
+                return None;
+            }
+            w = self.ready.wait(w).unwrap_or_else(std::sync::PoisonError::into_inner);
+        }
+    }
+}
+
 /// Runs a [`Tracker`] on a thread of its own, reading `world`. Each Replan it produces is
-/// passed to `publish` (which puts it on zenoh). The thread ends when every
+/// passed to `publish` (which puts it on zenoh) on that thread; each schedule to
+/// `publish_schedule` on a second thread ([`ScheduleOutbox`]). The threads end when every
 /// [`TrackerHandle`] is dropped.
 ///
 /// # Errors
-/// The OS refused to start the thread.
+/// The OS refused to start a thread.
 pub fn spawn(
     world: Arc<World>,
     params: ReplanParams,
@@ -73,6 +118,20 @@ pub fn spawn(
     let inbox = Arc::new(Inbox::new(queue));
     let clock = SystemClock::new();
     let handle = TrackerHandle { inbox: Arc::new(Sender(inbox.clone())), clock, stats: all.clone() };
+    let outbox = Arc::new(ScheduleOutbox::default());
+    let sender = {
+        let outbox = outbox.clone();
+        std::thread::Builder::new().name("nomopp-schedule".into()).spawn(move || {
+            while let Some(schedules) = outbox.take() {
+                schedules.into_iter().for_each(&mut publish_schedule);
+            }
+        })?
+    };
+    let closer = outbox.clone();
+    let publish_schedule = {
+        let outbox = outbox.clone();
+        move |s: Schedule| outbox.leave(s)
+    };
     let thread = std::thread::Builder::new().name("nomopp-tracker".into()).spawn(move || {
         let stats = &all.tracker;
         let mut tracker = Tracker::new(params, Arc::new(clock));
@@ -140,6 +199,52 @@ pub fn spawn(
                 schedule_due = true;
             }
         }
-    })?;
-    Ok((handle, thread))
+        // The last schedules go out before the thread ends.
+        outbox.close();
+        if sender.join().is_err() {
+            tracing::error!("the schedule's sender panicked");
+        }
+    });
+    match thread {
+        Ok(thread) => Ok((handle, thread)),
+        Err(e) => {
+            closer.close();
+            Err(e)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn schedule(map_id: &str, stamp: f64) -> Schedule {
+        Schedule { map_id: map_id.into(), instance: "i".into(), stamp, coordination: "reactive".into(), robots: Vec::new() }
+    }
+
+    #[test]
+    fn the_outbox_keeps_the_newest_schedule_of_each_map_and_ends_when_closed() {
+        let outbox = ScheduleOutbox::default();
+        outbox.leave(schedule("a", 1.0));
+        outbox.leave(schedule("b", 1.0));
+        outbox.leave(schedule("a", 2.0));
+        let sent: Vec<(String, f64)> = outbox.take().unwrap_or_default().into_iter().map(|s| (s.map_id, s.stamp)).collect();
+        assert_eq!(sent, [("a".to_string(), 2.0), ("b".to_string(), 1.0)]);
+        // What waits when it closes is still sent, then the sender ends.
+        outbox.leave(schedule("a", 3.0));
+        outbox.close();
+        assert_eq!(outbox.take().map(|v| v.len()), Some(1));
+        assert!(outbox.take().is_none());
+    }
+
+    #[test]
+    fn a_sender_waiting_for_schedules_wakes_for_one() {
+        let outbox = Arc::new(ScheduleOutbox::default());
+        let sender = {
+            let outbox = outbox.clone();
+            std::thread::spawn(move || outbox.take().map(|v| v.len()))
+        };
+        outbox.leave(schedule("a", 1.0));
+        assert_eq!(sender.join().ok().flatten(), Some(1));
+    }
 }
