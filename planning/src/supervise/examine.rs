@@ -18,6 +18,11 @@ use nomopp_proto::msg::{Replan, ReplanAction};
 /// period and a half: less is the prediction's jitter from one state to the next).
 const PROCEED_SOONER_S: f64 = 0.15;
 
+/// Most world seconds a robot drives on into a conflict without a full re-decision on its
+/// own states, while the contact comes no sooner ([`Tracker::proceeding_stands`]): as often
+/// as a stopped robot is re-decided ([`STOP_RECHECK_S`]).
+const PROCEED_REDECIDE_S: f64 = STOP_RECHECK_S;
+
 impl Tracker {
     /// Examines robot `id` after a change (of one mover, with `focus`): the Replan to send,
     /// if any.
@@ -76,7 +81,7 @@ impl Tracker {
             // sooner than it did (the mover braked, stopped, turned in), else at the robot's
             // own next state. Each such decision tries every way out (2-3 ms); re-made on
             // every state of the mover too, a few of them held the tracker up in a jam.
-            if watch.proceeding.as_ref().is_some_and(|(m, t)| *m == c.mover_id && state.stamp + c.time_to_collision_s > t - PROCEED_SOONER_S) {
+            if watch.proceeding.as_ref().is_some_and(|p| p.still_against(&c.mover_id, state.stamp, c.time_to_collision_s, PROCEED_SOONER_S)) {
                 return None;
             }
         }
@@ -121,6 +126,9 @@ impl Tracker {
                 self.movers_for(world, id, &watch.map_id, until, None)
             }
         };
+        if retimed.is_none() && self.proceeding_stands(&watch, &watched, &movers) {
+            return None;
+        }
         let on_schedule_wait = watch.waiting_for.as_ref().is_some_and(|w| w.scheduled) && matches!(watch.hold, Hold::Waiting(_));
         if !on_schedule_wait && self.hold_stands(id, &watch, &watched, &movers) {
             return None;
@@ -273,6 +281,21 @@ impl Tracker {
             }
             _ => false,
         }
+    }
+
+    /// Whether a robot driving on into a conflict keeps doing so on its own state without a
+    /// full decision: decided less than [`PROCEED_REDECIDE_S`] ago, and the first predicted
+    /// conflict is still with the mover it drives on against, no sooner than
+    /// [`PROCEED_SOONER_S`] before the contact predicted then. The full decision tries
+    /// every way out (a detour, the waits, with the margin and without: 1.3-3 ms each) and
+    /// on unchanged inputs finds none again; made on each state at 10 Hz, the robots driving
+    /// past a parked one or on into a mover they could not escape took a third of the
+    /// tracker's decision time at 40 robots (bench `replan_latency`).
+    fn proceeding_stands(&self, watch: &Watch, watched: &Watched<'_>, movers: &[Mover]) -> bool {
+        let Some(p) = watch.proceeding.as_ref().filter(|p| matches!(watch.hold, Hold::None) && watched.stamp - p.decided_at < PROCEED_REDECIDE_S) else {
+            return false;
+        };
+        earliest_conflict(watched, movers, &self.params).is_some_and(|(c, _, _)| p.still_against(&c.mover_id, watched.stamp, c.time_to_collision_s, PROCEED_SOONER_S))
     }
 
     /// Replans the rest of the path from the robot's position to the goal on a changed map.

@@ -94,7 +94,11 @@ pub fn settle(w: &mut Watch, decision: &Decision, movers: &[Mover], stamp: f64, 
     w.examined = true;
     w.stopped_by = None;
     w.proceeding = match decision {
-        Decision::Proceed { conflict } => Some((conflict.mover_id.clone(), stamp + conflict.time_to_collision_s)),
+        Decision::Proceed { conflict } => Some(super::watch::Proceeding {
+            mover_id: conflict.mover_id.clone(),
+            contact_at: stamp + conflict.time_to_collision_s,
+            decided_at: stamp,
+        }),
         _ => None,
     };
     match decision {

@@ -451,7 +451,7 @@ fn driving_on(proceeding: Option<(&str, f64)>) -> (TestWorld, Tracker) {
     if let Some(w) = t.watches.get_mut("r1") {
         w.clear = false;
         w.sweep = None;
-        w.proceeding = proceeding.map(|(m, at)| (m.to_string(), at));
+        w.proceeding = proceeding.map(|(m, at)| super::watch::Proceeding { mover_id: m.to_string(), contact_at: at, decided_at: 0.0 });
     }
     (world, t)
 }
@@ -483,6 +483,30 @@ fn a_robot_driving_on_against_a_mover_is_re_decided_on_its_update_only_when_cont
     assert_eq!(out.len(), 1, "the contact came sooner: {out:?}");
     assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("crate"));
     assert_keeps_off(&out[0], state(2.0, 0.0).pose, (4.0, 6.0));
+}
+
+#[test]
+fn a_robot_driving_on_against_a_mover_is_fully_re_decided_on_its_own_state_only_when_it_is_due() {
+    // r1 drives on against a crate 4 m ahead, decided at t = 0. Its own states re-decide it
+    // in full only when the contact comes sooner than predicted then, when the first conflict
+    // is with another mover, or STOP_RECHECK_S after the decision; otherwise one contact
+    // prediction keeps it driving on.
+    let crate_ahead = Obstacle { x: 6.0, y: 6.0, radius: 0.3, vx: 0.0, vy: 0.0, stamp: 0.0 };
+    let decisions_on_state = |proceeding: (&str, f64), stamp: f64| {
+        let (world, mut t) = driving_on(Some(proceeding));
+        world.put_obstacle("floor", "crate", crate_ahead);
+        world.put_robot_state("r1", state(2.0 + stamp, stamp));
+        let before = t.decisions();
+        t.handle(&world, &Trigger::RobotState("r1".into()));
+        t.decisions() - before
+    };
+    // The contact predicted at the decision came no sooner (t = 0 is as early as it gets).
+    assert_eq!(decisions_on_state(("crate", 0.0), 0.1), 0, "re-decided on a state that changes nothing");
+    assert_eq!(decisions_on_state(("crate", 0.0), 0.1 + STOP_RECHECK_S), 1, "not re-decided when due");
+    // Predicted at the decision for t = 100: it comes sooner now.
+    assert_eq!(decisions_on_state(("crate", 100.0), 0.1), 1, "the contact came sooner");
+    // Driving on against another mover: the crate is a new conflict.
+    assert_eq!(decisions_on_state(("walker", 0.0), 0.1), 1, "a new conflict");
 }
 
 #[test]

@@ -82,9 +82,28 @@ pub struct Watch {
     /// While it holds for a robot: which, and whether on the schedule.
     pub waiting_for: Option<super::coordinate::WaitingFor>,
     /// Set while it drives on into a conflict it could not avoid
-    /// ([`crate::replan::Decision::Proceed`]): the mover, and the world time of the contact
-    /// predicted then.
-    pub proceeding: Option<(String, f64)>,
+    /// ([`crate::replan::Decision::Proceed`]).
+    pub proceeding: Option<Proceeding>,
+}
+
+/// What a robot told to drive on into a conflict drives on against, as decided.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Proceeding {
+    /// The mover.
+    pub mover_id: String,
+    /// World time of the contact predicted at the decision.
+    pub contact_at: f64,
+    /// World time of the decision.
+    pub decided_at: f64,
+}
+
+impl Proceeding {
+    /// Whether a conflict with `mover_id` predicted at `stamp` with `time_to_collision_s`
+    /// still is the one driven on against: the same mover, and the contact no sooner than
+    /// `sooner_s` before the predicted one.
+    pub fn still_against(&self, mover_id: &str, stamp: f64, time_to_collision_s: f64, sooner_s: f64) -> bool {
+        self.mover_id == mover_id && stamp + time_to_collision_s > self.contact_at - sooner_s
+    }
 }
 
 /// The planner's robot model, sensor and cruise speed from a request's parameters.
