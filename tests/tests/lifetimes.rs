@@ -165,7 +165,7 @@ async fn a_late_answer_to_a_request_asked_again_is_sent_but_not_tracked() {
     assert_ne!(first.plan_id, second.plan_id);
     // A plan is tracked before its reply is sent: both are settled now. Whichever finished
     // last, the plan watched is the answer to the newest request.
-    assert_eq!(h.world.tracked_plan("r1").map(|p| p.plan_id), Some(second.plan_id.clone()), "the answer to the abandoned request replaced the newer plan");
+    assert_eq!(h.world.tracked_plan("r1").map(|p| p.plan_id.clone()), Some(second.plan_id.clone()), "the answer to the abandoned request replaced the newer plan");
     let superseded = refused(&h.world, Refusal::Superseded);
     eprintln!("first (rrt_star) planned in {:.3} s, second in {:.3} s; superseded {superseded}", first.planning_time_s, second.planning_time_s);
     if first.planning_time_s > second.planning_time_s + 0.1 {

@@ -34,10 +34,10 @@ pub const SILENT_AFTER_S: f64 = 1.0;
 /// either turns away, and beyond that the yielding robot keeps out of the way as any other.
 pub const BACK_OFF_RANGE_M: f64 = 3.0;
 
-/// Whether robots `a` and `b` were last seen within [`BACK_OFF_RANGE_M`] of each other
-/// (centre to centre); false when either has no state.
-fn within_back_off_range(world: &dyn WorldView, a: &str, b: &str) -> bool {
-    world.robot_state(a).zip(world.robot_state(b)).is_some_and(|(p, q)| (p.pose.x - q.pose.x).hypot(p.pose.y - q.pose.y) < BACK_OFF_RANGE_M)
+/// Whether two robots seen in `p` and `q` are within [`BACK_OFF_RANGE_M`] of each other
+/// (centre to centre).
+fn within_back_off_range(p: &RobotState, q: &RobotState) -> bool {
+    (p.pose.x - q.pose.x).hypot(p.pose.y - q.pose.y) < BACK_OFF_RANGE_M
 }
 
 /// Metres along its path within which a robot follows one that yields to it and drives
@@ -66,6 +66,7 @@ impl Tracker {
     /// cars swing off the path as they start; `fleet` seed 30).
     pub(crate) fn priority_free_near(&self, world: &dyn WorldView, id: &str) -> Option<String> {
         let mine = world.tracked_plan(id)?;
+        let me = world.robot_state(id);
         world.tracked_robots_on(&mine.map_id).into_iter().find(|other| {
             if other.as_str() == id || !yields_to(id, other) || mine.backs_off_from.contains(other) || self.is_silent(other) {
                 return false;
@@ -76,15 +77,16 @@ impl Tracker {
                 .get(other)
                 .filter(|w| w.plan_id == plan.plan_id)
                 .is_some_and(|w| matches!(w.hold, Hold::None) && w.remaining_m() > ARRIVED_M);
-            free && within_back_off_range(world, id, other)
+            free && me.as_ref().zip(world.robot_state(other)).is_some_and(|(p, q)| within_back_off_range(p, &q))
         })
     }
 
-    /// Whether robot `other` (of radius `other_radius_m`) drives ahead of robot `id` in its lane: within
-    /// [`LEADER_RANGE_M`] ahead of it along its path, no further off the path than the two
-    /// discs and the margin, heading the same way (within [`LEADER_HEADING_RAD`]).
-    pub(crate) fn leads(&self, world: &dyn WorldView, id: &str, other: &str, other_radius_m: f64) -> bool {
-        let (Some(me), Some(them), Some(w)) = (world.robot_state(id), world.robot_state(other), self.watches.get(id)) else { return false };
+    /// Whether a robot seen in `them` (of radius `other_radius_m`) drives ahead of robot `id`,
+    /// seen in `me`, in its lane: within [`LEADER_RANGE_M`] ahead of it along its path, no
+    /// further off the path than the two discs and the margin, heading the same way (within
+    /// [`LEADER_HEADING_RAD`]).
+    pub(crate) fn leads(&self, id: &str, me: &RobotState, them: &RobotState, other_radius_m: f64) -> bool {
+        let Some(w) = self.watches.get(id) else { return false };
         let (dx, dy) = (them.pose.x - me.pose.x, them.pose.y - me.pose.y);
         let (c, s) = (me.pose.theta.cos(), me.pose.theta.sin());
         if dx * dx + dy * dy > LEADER_RANGE_M * LEADER_RANGE_M || dx * c + dy * s <= 0.0 {
@@ -268,6 +270,7 @@ impl Tracker {
             Some(Focus::Robot(f)) => world.tracked_plan(f).into_iter().collect(),
             None => world.tracked_plans(),
         };
+        let me = world.robot_state(id);
         for plan in others {
             let other = &plan.robot_id;
             if other.as_str() == id || plan.map_id != map_id {
@@ -278,7 +281,7 @@ impl Tracker {
                 movers.push(m);
                 continue;
             }
-            let backing_off = || plan.backs_off_from.iter().any(|b| b == id) && within_back_off_range(world, other, id);
+            let backing_off = || plan.backs_off_from.iter().any(|b| b == id) && me.as_ref().is_some_and(|me| within_back_off_range(me, &st));
             if yields_to(other, id) && !backing_off() {
                 // A robot that yields to this one keeps out of its way and is not predicted
                 // while it drives. One that holds still (waiting, or stopped for want of
@@ -297,7 +300,7 @@ impl Tracker {
                 // One that drives ahead of it in its lane is followed, predicted along its
                 // plan below: ignored, a slower one ahead was caught up with to a few
                 // centimetres, and driven into when it braked (`fleet-large`).
-                if !self.leads(world, id, other, nomopp_proto::msg::RobotParams::radius_m(&plan.robot)) {
+                if !me.as_ref().is_some_and(|me| self.leads(id, me, &st, nomopp_proto::msg::RobotParams::radius_m(&plan.robot))) {
                     continue;
                 }
             }

@@ -13,7 +13,7 @@ struct TestWorld {
     maps: Mutex<BTreeMap<String, Arc<MapVersion>>>,
     obstacles: Mutex<BTreeMap<(String, String), Obstacle>>,
     robots: Mutex<BTreeMap<String, RobotState>>,
-    tracked: Mutex<BTreeMap<String, TrackedPlan>>,
+    tracked: Mutex<BTreeMap<String, Arc<TrackedPlan>>>,
 }
 
 impl TestWorld {
@@ -35,7 +35,7 @@ impl TestWorld {
         self.robots.lock().unwrap().insert(id.into(), st);
     }
     fn track(&self, plan: TrackedPlan) {
-        self.tracked.lock().unwrap().insert(plan.robot_id.clone(), plan);
+        self.tracked.lock().unwrap().insert(plan.robot_id.clone(), Arc::new(plan));
     }
 }
 
@@ -43,10 +43,10 @@ impl WorldView for TestWorld {
     fn robot_state(&self, robot_id: &str) -> Option<RobotState> {
         self.robots.lock().unwrap().get(robot_id).cloned()
     }
-    fn tracked_plan(&self, robot_id: &str) -> Option<TrackedPlan> {
+    fn tracked_plan(&self, robot_id: &str) -> Option<Arc<TrackedPlan>> {
         self.tracked.lock().unwrap().get(robot_id).cloned()
     }
-    fn tracked_plans(&self) -> Vec<TrackedPlan> {
+    fn tracked_plans(&self) -> Vec<Arc<TrackedPlan>> {
         self.tracked.lock().unwrap().values().cloned().collect()
     }
     fn tracked_robots_on(&self, map_id: &str) -> Vec<String> {

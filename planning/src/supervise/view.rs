@@ -95,9 +95,9 @@ pub trait WorldView {
     /// The latest state of a robot.
     fn robot_state(&self, robot_id: &str) -> Option<RobotState>;
     /// The tracked plan of a robot.
-    fn tracked_plan(&self, robot_id: &str) -> Option<TrackedPlan>;
+    fn tracked_plan(&self, robot_id: &str) -> Option<Arc<TrackedPlan>>;
     /// Every tracked plan, sorted by robot id.
-    fn tracked_plans(&self) -> Vec<TrackedPlan>;
+    fn tracked_plans(&self) -> Vec<Arc<TrackedPlan>>;
     /// Ids of the robots with a tracked plan on `map_id`, sorted.
     fn tracked_robots_on(&self, map_id: &str) -> Vec<String>;
     /// The latest states of the robots on `map_id` without a tracked plan,

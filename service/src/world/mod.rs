@@ -90,8 +90,9 @@ struct State {
     maps: HashMap<String, MapSlot>,
     obstacles: HashMap<String, HashMap<String, ObstacleEntry>>,
     robots: HashMap<String, RobotEntry>,
-    /// Tracked plans by robot id: a robot follows one plan, a new one replaces it.
-    tracked: HashMap<String, TrackedPlan>,
+    /// Tracked plans by robot id: a robot follows one plan, a new one replaces it. Ordered
+    /// and shared: the tracker reads every plan of a map on each full decision, in id order.
+    tracked: std::collections::BTreeMap<String, Arc<TrackedPlan>>,
     /// Per robot, the ticket of its newest request for a tracked plan
     /// ([`World::ask_to_track`]): an older request answered later is not tracked.
     asked: HashMap<String, u64>,
@@ -188,10 +189,10 @@ impl WorldView for World {
     fn robot_state(&self, robot_id: &str) -> Option<RobotState> {
         World::robot_state(self, robot_id)
     }
-    fn tracked_plan(&self, robot_id: &str) -> Option<TrackedPlan> {
+    fn tracked_plan(&self, robot_id: &str) -> Option<Arc<TrackedPlan>> {
         World::tracked_plan(self, robot_id)
     }
-    fn tracked_plans(&self) -> Vec<TrackedPlan> {
+    fn tracked_plans(&self) -> Vec<Arc<TrackedPlan>> {
         World::tracked_plans(self)
     }
     fn tracked_robots_on(&self, map_id: &str) -> Vec<String> {
@@ -364,7 +365,7 @@ mod tests {
         let second = ask("r");
         w.track_answer(tracked("r", "p2"), second).unwrap();
         assert_eq!(w.track_answer(tracked("r", "p1"), first), Err(Refused::Superseded));
-        assert_eq!(w.tracked_plan("r").map(|p| p.plan_id), Some("p2".into()), "the late answer to the abandoned request is not watched");
+        assert_eq!(w.tracked_plan("r").map(|p| p.plan_id.clone()), Some("p2".into()), "the late answer to the abandoned request is not watched");
         // Numbered in arrival order, noted out of order: the newest number stands.
         let (older, newer) = (w.number_request(), w.number_request());
         w.ask_to_track("r", newer);
@@ -376,8 +377,8 @@ mod tests {
         let other = ask("q");
         w.track_answer(tracked("r", "p3"), third).unwrap();
         w.track_answer(tracked("q", "q1"), other).unwrap();
-        assert_eq!(w.tracked_plan("r").map(|p| p.plan_id), Some("p3".into()));
-        assert_eq!(w.tracked_plan("q").map(|p| p.plan_id), Some("q1".into()));
+        assert_eq!(w.tracked_plan("r").map(|p| p.plan_id.clone()), Some("p3".into()));
+        assert_eq!(w.tracked_plan("q").map(|p| p.plan_id.clone()), Some("q1".into()));
     }
 
     #[test]
@@ -391,7 +392,7 @@ mod tests {
         // The simulator run again: a new plan, the clock from 0. The old plan goes.
         w.track(tracked("r", "p2")).unwrap();
         assert_eq!(w.put_robot_state("r", state(0.0, Some("p2"), None)), Ok(Arrival::NewSession));
-        assert_eq!(w.tracked_plan("r").map(|p| p.plan_id), Some("p2".into()), "the plan the new session follows is kept");
+        assert_eq!(w.tracked_plan("r").map(|p| p.plan_id.clone()), Some("p2".into()), "the plan the new session follows is kept");
         assert_eq!(w.robot_records(Instant::now())[0].session, 2);
         assert_eq!(w.put_robot_state("r", state(0.1, Some("p2"), None)), Ok(Arrival::Update));
         // No plan id: a stamp far behind starts afresh too, and drops the plan it does not follow.

@@ -1,6 +1,7 @@
 //! The registry of tracked plans, one per robot, that local replanning watches, and the
 //! tickets that keep it on each robot's newest request.
 use super::{Refused, TrackedPlan, World};
+use std::sync::Arc;
 use nomopp_planning::supervise::Trigger;
 
 /// A plan request's number, given when it arrived ([`World::number_request`]).
@@ -65,35 +66,29 @@ impl World {
             return Err(Refused::Full(format!("{} tracked plans", self.limits.max_robots)));
         }
         let robot_id = plan.robot_id.clone();
-        s.tracked.insert(robot_id.clone(), plan);
+        s.tracked.insert(robot_id.clone(), Arc::new(plan));
         drop(s);
         self.changed(Trigger::Plan(robot_id));
         Ok(())
     }
 
     /// The tracked plan of a robot.
-    pub fn tracked_plan(&self, robot_id: &str) -> Option<TrackedPlan> {
+    pub fn tracked_plan(&self, robot_id: &str) -> Option<Arc<TrackedPlan>> {
         self.lock().tracked.get(robot_id).cloned()
     }
 
     /// Every tracked plan, sorted by robot id.
-    pub fn tracked_plans(&self) -> Vec<TrackedPlan> {
-        let s = self.lock();
-        let mut v: Vec<TrackedPlan> = s.tracked.values().cloned().collect();
-        v.sort_by(|a, b| a.robot_id.cmp(&b.robot_id));
-        v
+    pub fn tracked_plans(&self) -> Vec<Arc<TrackedPlan>> {
+        self.lock().tracked.values().cloned().collect()
     }
 
     /// Ids of the robots with a tracked plan on `map_id`, sorted.
     pub fn tracked_robots_on(&self, map_id: &str) -> Vec<String> {
-        let s = self.lock();
-        let mut v: Vec<String> = s.tracked.values().filter(|p| p.map_id == map_id).map(|p| p.robot_id.clone()).collect();
-        v.sort();
-        v
+        self.lock().tracked.values().filter(|p| p.map_id == map_id).map(|p| p.robot_id.clone()).collect()
     }
 
     /// Stops tracking a robot's plan.
-    pub fn untrack(&self, robot_id: &str) -> Option<TrackedPlan> {
+    pub fn untrack(&self, robot_id: &str) -> Option<Arc<TrackedPlan>> {
         let p = self.lock().tracked.remove(robot_id);
         if p.is_some() {
             self.changed(Trigger::Plan(robot_id.to_string()));

@@ -106,7 +106,7 @@ fn run(world: &TestWorld, mut bots: Vec<Bot>, params: ReplanParams, t_max: f64) 
     for b in &bots {
         track(world, &b.id, &b.plan_id, "m", &b.path);
         if let Some(p) = world.tracked.lock().unwrap().get_mut(&b.id) {
-            p.robot.speed = Some(b.cruise);
+            Arc::make_mut(p).robot.speed = Some(b.cruise);
         }
     }
     let env: Env = world.map("m").unwrap().env.clone();
