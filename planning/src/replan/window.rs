@@ -167,15 +167,56 @@ impl WindowRepair {
             if bx1 + inflate < origin.0 || by1 + inflate < origin.1 || bx0 - inflate > wx1 || by0 - inflate > wy1 {
                 continue;
             }
-            // The capsule each straight piece of its track over [t_from, t1] sweeps.
-            let pts = tr.polyline(problem.t_from, t1);
+            // The capsule each straight piece of its track over [t_from, t1] sweeps, the
+            // track first drawn with fewer pieces (each within SIMPLIFY_M of the track, the
+            // capsules that much wider): a robot's track has a knot every pose of its path,
+            // and stamping a capsule per knot was most of a window's cost.
+            let pts = simplified(&tr.polyline(problem.t_from, t1), SIMPLIFY_M);
             for seg in pts.windows(2) {
-                stamp_capsule(&mut win, seg[0], seg[1], inflate);
-                capsules.push((seg[0], seg[1], inflate));
+                stamp_capsule(&mut win, seg[0], seg[1], inflate + SIMPLIFY_M);
+                capsules.push((seg[0], seg[1], inflate + SIMPLIFY_M));
             }
         }
         Some((win, capsules))
     }
+}
+
+/// Metres a mover's track may be moved by drawing it with fewer pieces in a window
+/// ([`simplified`]); its capsules are widened by as much. A fifth of a 0.1 m cell.
+const SIMPLIFY_M: f64 = 0.02;
+
+/// The polyline `pts` drawn with fewer points, every dropped point within `tol` of the
+/// piece that replaces it (greedy: each piece is stretched as far as it stays within `tol`
+/// of the points it passes). So every point of the original polyline is within `tol` of
+/// the new one, and a capsule of radius `r + tol` around the new one covers the old one's.
+pub(crate) fn simplified(pts: &[(f64, f64)], tol: f64) -> Vec<(f64, f64)> {
+    if pts.len() <= 2 {
+        return pts.to_vec();
+    }
+    let mut out = vec![pts[0]];
+    let mut anchor = 0;
+    let mut end = 1;
+    while end < pts.len() - 1 {
+        let next = end + 1;
+        let (a, b) = (pts[anchor], pts[next]);
+        if pts[anchor + 1..next].iter().all(|p| point_segment_distance(*p, a, b) <= tol) {
+            end = next;
+        } else {
+            out.push(pts[end]);
+            anchor = end;
+            end = anchor + 1;
+        }
+    }
+    out.push(pts[pts.len() - 1]);
+    out
+}
+
+/// Distance from `p` to the segment `a`-`b`.
+fn point_segment_distance(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
+    let (ux, uy) = (b.0 - a.0, b.1 - a.1);
+    let l2 = ux * ux + uy * uy;
+    let t = if l2 > 0.0 { (((p.0 - a.0) * ux + (p.1 - a.1) * uy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    (p.0 - (a.0 + t * ux)).hypot(p.1 - (a.1 + t * uy))
 }
 
 /// Marks every cell whose square comes within `r` of the segment `a`-`b` as occupied. Only
@@ -284,6 +325,35 @@ mod tests {
             }
         }
         assert!(checked > 500, "too few free discs to mean anything: {checked}");
+    }
+
+    #[test]
+    fn a_simplified_track_stays_within_its_tolerance_and_drops_collinear_knots() {
+        // A straight run with a knot every 0.1 m, a quarter circle of radius 1 m, a straight run.
+        let mut pts: Vec<(f64, f64)> = (0..=30).map(|i| (i as f64 * 0.1, 0.0)).collect();
+        pts.extend((1..=20).map(|i| {
+            let a = i as f64 / 20.0 * std::f64::consts::FRAC_PI_2;
+            (3.0 + a.sin(), 1.0 - a.cos())
+        }));
+        pts.extend((1..=30).map(|i| (4.0, 1.0 + i as f64 * 0.1)));
+        let tol = 0.02;
+        let s = simplified(&pts, tol);
+        assert_eq!((s[0], s[s.len() - 1]), (pts[0], pts[pts.len() - 1]));
+        assert!(s.len() <= 12, "collinear knots kept: {} of {}", s.len(), pts.len());
+        // Every original point within the tolerance of the simplified polyline.
+        for p in &pts {
+            let d = s.windows(2).map(|w| point_segment_distance(*p, w[0], w[1])).fold(f64::INFINITY, f64::min);
+            assert!(d <= tol + 1e-12, "{p:?} is {d} from the simplified track");
+        }
+        // And so, every original segment inside the widened capsules (sampled).
+        for w in pts.windows(2) {
+            for k in 0..=10 {
+                let f = k as f64 / 10.0;
+                let q = (w[0].0 + f * (w[1].0 - w[0].0), w[0].1 + f * (w[1].1 - w[0].1));
+                let d = s.windows(2).map(|v| point_segment_distance(q, v[0], v[1])).fold(f64::INFINITY, f64::min);
+                assert!(d <= tol + 1e-9, "{q:?} is {d} from the simplified track");
+            }
+        }
     }
 
     #[test]
