@@ -3,7 +3,7 @@
 //! cannot be repaired; the Replan to send, if any.
 use super::movers::Focus;
 use super::reply::{draft_for, reason, settle, Draft};
-use super::watch::{Hold, Watch};
+use super::watch::{Cleared, Hold, Watch};
 use super::{coordinate, Tracker, WorldView, STOP_RECHECK_S, STOP_REDECIDE_S, STOP_STILL_M, SWEEP_SLACK_S};
 use crate::collision::Env;
 use crate::geom::Pose;
@@ -35,7 +35,7 @@ impl Tracker {
         let map = world.map(&watch.map_id)?;
         let allow_unknown = world.tracked_plan(id).is_some_and(|p| p.allow_unknown);
         let env = map.env_for(allow_unknown);
-        let (_, progress, _) = project_onto_measured(&watch.path, &watch.arc, state.pose.x, state.pose.y, watch.progress_index);
+        let (s_now, progress, _) = project_onto_measured(&watch.path, &watch.arc, state.pose.x, state.pose.y, watch.progress_index);
         if let Some(w) = self.watches.get_mut(id) {
             w.progress_index = progress;
             w.examined_stamp = Some(state.stamp);
@@ -65,6 +65,10 @@ impl Tracker {
             directions: watch.directions.as_deref().map(Vec::as_slice),
         };
         let scheduled = self.params.coordination == Coordination::Schedule;
+        if focus.is_none() && !map_changed && !scheduled && clear_stands(&watch, &watched, s_now) {
+            self.clear_kept += 1;
+            return None;
+        }
         // Only one mover changed. If nothing was to be done before and that one predicts no
         // contact, nothing is to be done now. A robot that is waiting or stopped is not
         // re-decided on other movers' updates: its own next state (10 Hz) does that, which
@@ -156,8 +160,12 @@ impl Tracker {
         let draft = draft_for(&decision, watch.hold, &watch.path, progress, state.stamp, watched.lag_s);
         let replan = draft.map(|d| Replan { planning_time_s: Some(decide_s), ..self.issue(id, d) });
         let sweep = matches!(decision, Decision::Clear).then(|| BroadPhase::for_robot(&watched, &self.params, SWEEP_SLACK_S));
+        let speed = crate::replan::types::effective_speed(&watched, &self.params);
         if let Some(w) = self.watches.get_mut(id) {
             settle(w, &decision, &movers, state.stamp, watched.lag_s, (state.pose.x, state.pose.y));
+            if matches!(decision, Decision::Clear) && matches!(w.hold, Hold::None) && retimed.is_none() {
+                w.cleared = Some(Cleared { stamp: state.stamp, s: s_now, speed_mps: speed });
+            }
             w.sweep = sweep;
             if !matches!(decision, Decision::Clear) || matches!(w.hold, Hold::None) {
                 w.waiting_for = waiting_for;
@@ -324,6 +332,32 @@ impl Tracker {
             }
         }
     }
+}
+
+/// World seconds a clear robot's own states keep its last full decision while it drives
+/// as predicted ([`clear_stands`]): three states at 10 Hz.
+pub(crate) const CLEAR_RECHECK_S: f64 = 0.3;
+
+/// How far along its path (metres) and how far from its predicted speed (m/s) a clear
+/// robot's state may be for its last full decision to stand ([`clear_stands`]).
+const CLEAR_TOL_M: f64 = 0.15;
+const CLEAR_TOL_MPS: f64 = 0.2;
+
+/// Whether a robot whose last full decision found its way clear, seen in `watched` at arc
+/// length `s_now`, keeps that decision on this state of its own: decided less than
+/// [`CLEAR_RECHECK_S`] ago, and driving where and as fast as the decision predicted
+/// ([`Cleared::as_predicted`]). Every mover's update since was checked against it (a
+/// clear robot's sweep is tested on each one, and a mover that may reach it is checked in
+/// full), so its own state brings nothing new but the horizon moving on by a few tenths of
+/// a second, which the sweep's slack covers. Deciding in full on each state (every
+/// obstacle and every robot it yields to predicted again) was most of the tracker's work
+/// at 40 robots, and the fleet's states arrive together: the last of a burst waited behind
+/// all the others.
+fn clear_stands(watch: &Watch, watched: &Watched<'_>, s_now: f64) -> bool {
+    watch.clear
+        && matches!(watch.hold, Hold::None)
+        && watch.sweep.is_some()
+        && watch.cleared.is_some_and(|c| watched.stamp - c.stamp < CLEAR_RECHECK_S && c.as_predicted(watched.stamp, s_now, watched.speed_mps, CLEAR_TOL_M, CLEAR_TOL_MPS))
 }
 
 /// The reason of a scheduled wait: `scheduled`, naming the robot waited for when known.

@@ -109,6 +109,8 @@ pub struct Tracker {
     cycles_broken: u64,
     /// Looks of a yielding robot at another's state ruled out by [`Tracker::rules_out`].
     looks_ruled_out: u64,
+    /// States of clear robots that kept their last full decision ([`examine::clear_stands`]).
+    clear_kept: u64,
     /// Looks of a robot at a robot yielding to it that was just told to hold
     /// ([`Tracker::look_at_new_hold`]).
     new_holds_looked_at: u64,
@@ -136,6 +138,7 @@ impl Tracker {
             promotions: 0,
             cycles_broken: 0,
             looks_ruled_out: 0,
+            clear_kept: 0,
             new_holds_looked_at: 0,
             predicted: std::cell::RefCell::new(HashMap::new()),
             standing_since: HashMap::new(),

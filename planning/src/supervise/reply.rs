@@ -93,6 +93,7 @@ pub fn settle(w: &mut Watch, decision: &Decision, movers: &[Mover], stamp: f64, 
     w.clear = matches!(decision, Decision::Clear | Decision::Follow { .. });
     w.examined = true;
     w.stopped_by = None;
+    w.cleared = None;
     w.proceeding = match decision {
         Decision::Proceed { conflict } => Some(super::watch::Proceeding {
             mover_id: conflict.mover_id.clone(),

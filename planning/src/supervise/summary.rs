@@ -109,6 +109,12 @@ impl Tracker {
         (self.promotions, self.cycles_broken)
     }
 
+    /// States of clear robots that kept their last full decision: driving as it
+    /// predicted, less than 0.3 s of world time after it.
+    pub fn clears_kept(&self) -> u64 {
+        self.clear_kept
+    }
+
     /// Looks of yielding robots at another robot's state that its prediction ruled out
     /// (no contact search made) so far.
     pub fn looks_ruled_out(&self) -> u64 {

@@ -309,12 +309,14 @@ fn a_robot_that_yields_is_avoided_once_it_has_stopped_in_the_way() {
     if let Some(w) = t.watches.get_mut("r2") {
         w.hold = Hold::Stopped(0.0);
     }
-    world.put_robot_state("r1", state(2.1, 0.1));
+    // (Its next full decision: past CLEAR_RECHECK_S, a clear robot's state re-decides it.)
+    let next = state(2.0 + examine::CLEAR_RECHECK_S, examine::CLEAR_RECHECK_S);
+    world.put_robot_state("r1", next.clone());
     let out: Vec<Replan> = t.handle(&world, &Trigger::RobotState("r1".into())).into_iter().filter(|r| r.robot_id == "r1").collect();
     assert_eq!(out.len(), 1, "{out:?}");
     assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r2"));
     // Whatever r1 is told keeps it off r2's disc.
-    assert_keeps_off(&out[0], state(2.1, 0.1).pose, (down[60].x, down[60].y));
+    assert_keeps_off(&out[0], next.pose, (down[60].x, down[60].y));
 }
 
 #[test]
@@ -510,6 +512,28 @@ fn a_robot_driving_on_against_a_mover_is_fully_re_decided_on_its_own_state_only_
 }
 
 #[test]
+fn a_clear_robot_s_own_state_keeps_its_decision_only_while_it_drives_as_predicted() {
+    // r1 drives its lane at 1 m/s with nothing in its way, decided in full at x = 4, t = 0.
+    let decisions_on = |next: RobotState| {
+        let world = world_with_robot(&straight());
+        let mut t = tracker(reactive());
+        world.put_robot_state("r1", state(4.0, 0.0));
+        assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+        let before = t.decisions();
+        world.put_robot_state("r1", next);
+        assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty());
+        t.decisions() - before
+    };
+    // Where and as fast as predicted, 0.1 s on: nothing to decide.
+    assert_eq!(decisions_on(state(4.1, 0.1)), 0, "decided again on a state as predicted");
+    // Behind its prediction (it braked), slower than predicted, or due again: decided in full.
+    assert_eq!(decisions_on(state(3.9, 0.1)), 1, "a robot off its prediction kept it");
+    assert_eq!(decisions_on(RobotState { speed: 0.5, ..state(4.1, 0.1) }), 1, "a slower robot kept its prediction");
+    let due = examine::CLEAR_RECHECK_S;
+    assert_eq!(decisions_on(state(4.0 + due, due)), 1, "not decided again when due");
+}
+
+#[test]
 fn a_robot_told_to_hold_ahead_is_looked_at_at_once_by_the_robot_behind_it() {
     // r2 (yields to r1) drives 2.5 m ahead of r1 in its lane, both at 1 m/s; a crate standing
     // 0.75 m ahead of r2 (centre to centre) makes it hold. r1 has not reported since.
@@ -519,7 +543,9 @@ fn a_robot_told_to_hold_ahead_is_looked_at_at_once_by_the_robot_behind_it() {
     track(&world, "r2", "p2", "floor", &ahead);
     let mut t = tracker(reactive());
     world.put_robot_state("r1", state(2.0, 0.0));
-    world.put_robot_state("r2", RobotState { plan_id: Some("p2".into()), ..state(4.5, 0.0) });
+    // r2's state before was decided 0.4 s earlier: the next one is decided in full
+    // (CLEAR_RECHECK_S). The crate is put without its own update: r2's state finds it.
+    world.put_robot_state("r2", RobotState { plan_id: Some("p2".into()), ..state(4.2, -0.3) });
     assert!(t.handle(&world, &Trigger::RobotState("r2".into())).is_empty());
     assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty(), "r1 follows r2 driving on");
     world.put_obstacle("floor", "crate", Obstacle { x: 5.35, y: 6.0, radius: 0.3, vx: 0.0, vy: 0.0, stamp: 0.1 });
@@ -714,16 +740,18 @@ fn a_robot_gone_silent_stands_where_it_was_last_seen() {
     world.put_robot_state("r1", state(2.0, 0.0));
     assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty(), "r0 drives away ahead of r1");
     // r0 falls silent: after SILENT_AFTER_S of the service's clock it is a standing disc.
+    // (r1's states are CLEAR_RECHECK_S apart: each is decided in full.)
+    let dt = examine::CLEAR_RECHECK_S;
     clock.advance(movers::SILENT_AFTER_S * 0.5);
-    world.put_robot_state("r1", state(2.1, 0.1));
+    world.put_robot_state("r1", state(2.0 + dt, dt));
     assert!(t.handle(&world, &Trigger::RobotState("r1".into())).is_empty(), "not silent yet");
     clock.advance(movers::SILENT_AFTER_S);
-    world.put_robot_state("r1", state(2.2, 0.2));
+    world.put_robot_state("r1", state(2.0 + 2.0 * dt, 2.0 * dt));
     let out = t.handle(&world, &Trigger::RobotState("r1".into()));
     assert_eq!(out.len(), 1, "{out:?}");
     assert_eq!(out[0].reason.obstacle_id.as_deref(), Some("r0"));
     // Whatever r1 is told keeps its disc off r0's, standing at x = 10.
-    assert_keeps_off(&out[0], state(2.2, 0.2).pose, (10.0, 6.0));
+    assert_keeps_off(&out[0], state(2.0 + 2.0 * dt, 2.0 * dt).pose, (10.0, 6.0));
 }
 
 mod fleet;

@@ -84,6 +84,32 @@ pub struct Watch {
     /// Set while it drives on into a conflict it could not avoid
     /// ([`crate::replan::Decision::Proceed`]).
     pub proceeding: Option<Proceeding>,
+    /// Set by a full decision that found nothing to do: where and how fast it was predicted
+    /// to drive from then on.
+    pub cleared: Option<Cleared>,
+}
+
+/// A robot's state at a full decision that found its way clear, as the decision predicted
+/// it: from arc length `s` along its path at world time `stamp`, at `speed_mps`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cleared {
+    /// World time of the state decided on.
+    pub stamp: f64,
+    /// Its arc length along the path then, metres.
+    pub s: f64,
+    /// The speed it was predicted to drive at, m/s (a robot at rest is predicted at its
+    /// cruise speed: it may set off at any time).
+    pub speed_mps: f64,
+}
+
+impl Cleared {
+    /// Whether a state at world time `stamp`, at arc length `s` and speed `speed_mps`, is
+    /// where the decision predicted it (within `tol_m` along the path, and driving at the
+    /// predicted speed within `tol_mps`).
+    pub fn as_predicted(&self, stamp: f64, s: f64, speed_mps: f64, tol_m: f64, tol_mps: f64) -> bool {
+        let expected = self.s + self.speed_mps * (stamp - self.stamp).max(0.0);
+        (s - expected).abs() <= tol_m && (speed_mps - self.speed_mps).abs() <= tol_mps
+    }
 }
 
 /// What a robot told to drive on into a conflict drives on against, as decided.
@@ -140,6 +166,7 @@ impl Watch {
             examined_stamp: None,
             waiting_for: None,
             proceeding: None,
+            cleared: None,
         }
     }
 
