@@ -187,8 +187,9 @@ const SIMPLIFY_M: f64 = 0.02;
 
 /// The polyline `pts` drawn with fewer points, every dropped point within `tol` of the
 /// piece that replaces it (greedy: each piece is stretched as far as it stays within `tol`
-/// of the points it passes). So every point of the original polyline is within `tol` of
-/// the new one, and a capsule of radius `r + tol` around the new one covers the old one's.
+/// of the points it passes, over at most [`MAX_PIECE_KNOTS`] of them, which bounds the
+/// work). So every point of the original polyline is within `tol` of the new one, and a
+/// capsule of radius `r + tol` around the new one covers the old one's.
 pub(crate) fn simplified(pts: &[(f64, f64)], tol: f64) -> Vec<(f64, f64)> {
     if pts.len() <= 2 {
         return pts.to_vec();
@@ -199,7 +200,7 @@ pub(crate) fn simplified(pts: &[(f64, f64)], tol: f64) -> Vec<(f64, f64)> {
     while end < pts.len() - 1 {
         let next = end + 1;
         let (a, b) = (pts[anchor], pts[next]);
-        if pts[anchor + 1..next].iter().all(|p| point_segment_distance(*p, a, b) <= tol) {
+        if next - anchor <= MAX_PIECE_KNOTS && pts[anchor + 1..next].iter().all(|p| point_segment_distance(*p, a, b) <= tol) {
             end = next;
         } else {
             out.push(pts[end]);
@@ -210,6 +211,9 @@ pub(crate) fn simplified(pts: &[(f64, f64)], tol: f64) -> Vec<(f64, f64)> {
     out.push(pts[pts.len() - 1]);
     out
 }
+
+/// Most knots of a track one simplified piece spans ([`simplified`]).
+const MAX_PIECE_KNOTS: usize = 64;
 
 /// Distance from `p` to the segment `a`-`b`.
 fn point_segment_distance(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
