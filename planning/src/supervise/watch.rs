@@ -189,6 +189,7 @@ impl Watch {
         self.arc = Arc::new(cumulative_arc(&path));
         self.path = Arc::new(path);
         self.sweep = None;
+        self.cleared = None;
         self.stopped_by = None;
     }
 
