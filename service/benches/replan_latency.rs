@@ -105,9 +105,27 @@ async fn main() {
         let _ = stop_rx.await;
     }));
     let session = zenoh::open(config(None, Some(port))).await.unwrap();
+    // The map is put once: wait until the service is up (its liveliness token reaches this
+    // session, and with it its subscriptions), else the put and the service's start-up
+    // query for maps can both miss, and the bench waits for its map forever.
+    let token = keys::alive_planner(&prefix, "bench");
+    let up = tokio::time::timeout(Duration::from_secs(30), async {
+        loop {
+            if let Ok(replies) = session.liveliness().get(&token).timeout(Duration::from_millis(500)).await {
+                if replies.recv_async().await.is_ok_and(|r| r.result().is_ok()) {
+                    return;
+                }
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    assert!(up.is_ok(), "the service's liveliness token {token} did not appear within 30 s");
     let w = generate::warehouse(1);
     let _map = MapPublisher::declare(&session, &prefix, "wh", &w.grid.to_map()).await.unwrap();
+    let t_map = Instant::now();
     while world.map_version("wh").is_none() {
+        assert!(t_map.elapsed() < Duration::from_secs(30), "the service did not receive the map within 30 s");
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     // Robots on free start/goal pairs at least 20 m apart.
