@@ -31,7 +31,7 @@ fn point_square_distance(px: f64, py: f64, x0: f64, y0: f64, s: f64) -> f64 {
 
 /// Distance from point `p` to segment `ab`.
 #[inline]
-fn point_segment_distance(px: f64, py: f64, ax: f64, ay: f64, bx: f64, by: f64) -> f64 {
+pub(crate) fn point_segment_distance(px: f64, py: f64, ax: f64, ay: f64, bx: f64, by: f64) -> f64 {
     let (ux, uy) = (bx - ax, by - ay);
     let l2 = ux * ux + uy * uy;
     let t = if l2 > 0.0 { (((px - ax) * ux + (py - ay) * uy) / l2).clamp(0.0, 1.0) } else { 0.0 };

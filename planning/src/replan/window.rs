@@ -11,7 +11,7 @@
 //! robot drives the window). The caller ([`super::decide`]) re-checks the whole new path in
 //! time, so the conservative stamping can only make it wait more often, never collide.
 use super::{Repair, RepairProblem};
-use crate::collision::{segment_square_distance, Env};
+use crate::collision::{point_segment_distance, segment_square_distance, Env};
 use crate::geom::Pose;
 use crate::grid::OccupancyGrid;
 use crate::search::hybrid_astar::{HybridAstar, HybridAstarParams};
@@ -200,7 +200,7 @@ pub(crate) fn simplified(pts: &[(f64, f64)], tol: f64) -> Vec<(f64, f64)> {
     while end < pts.len() - 1 {
         let next = end + 1;
         let (a, b) = (pts[anchor], pts[next]);
-        if next - anchor <= MAX_PIECE_KNOTS && pts[anchor + 1..next].iter().all(|p| point_segment_distance(*p, a, b) <= tol) {
+        if next - anchor <= MAX_PIECE_KNOTS && pts[anchor + 1..next].iter().all(|p| to_segment(*p, a, b) <= tol) {
             end = next;
         } else {
             out.push(pts[end]);
@@ -216,11 +216,8 @@ pub(crate) fn simplified(pts: &[(f64, f64)], tol: f64) -> Vec<(f64, f64)> {
 const MAX_PIECE_KNOTS: usize = 64;
 
 /// Distance from `p` to the segment `a`-`b`.
-fn point_segment_distance(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
-    let (ux, uy) = (b.0 - a.0, b.1 - a.1);
-    let l2 = ux * ux + uy * uy;
-    let t = if l2 > 0.0 { (((p.0 - a.0) * ux + (p.1 - a.1) * uy) / l2).clamp(0.0, 1.0) } else { 0.0 };
-    (p.0 - (a.0 + t * ux)).hypot(p.1 - (a.1 + t * uy))
+fn to_segment(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
+    point_segment_distance(p.0, p.1, a.0, a.1, b.0, b.1)
 }
 
 /// Marks every cell whose square comes within `r` of the segment `a`-`b` as occupied. Only
@@ -346,7 +343,7 @@ mod tests {
         assert!(s.len() <= 12, "collinear knots kept: {} of {}", s.len(), pts.len());
         // Every original point within the tolerance of the simplified polyline.
         for p in &pts {
-            let d = s.windows(2).map(|w| point_segment_distance(*p, w[0], w[1])).fold(f64::INFINITY, f64::min);
+            let d = s.windows(2).map(|w| to_segment(*p, w[0], w[1])).fold(f64::INFINITY, f64::min);
             assert!(d <= tol + 1e-12, "{p:?} is {d} from the simplified track");
         }
         // And so, every original segment inside the widened capsules (sampled).
@@ -354,7 +351,7 @@ mod tests {
             for k in 0..=10 {
                 let f = k as f64 / 10.0;
                 let q = (w[0].0 + f * (w[1].0 - w[0].0), w[0].1 + f * (w[1].1 - w[0].1));
-                let d = s.windows(2).map(|v| point_segment_distance(q, v[0], v[1])).fold(f64::INFINITY, f64::min);
+                let d = s.windows(2).map(|v| to_segment(q, v[0], v[1])).fold(f64::INFINITY, f64::min);
                 assert!(d <= tol + 1e-9, "{q:?} is {d} from the simplified track");
             }
         }
