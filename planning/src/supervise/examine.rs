@@ -79,7 +79,7 @@ impl Tracker {
             if !matches!(watch.hold, Hold::None) {
                 return None;
             }
-            let one = self.movers_for(world, id, &watch.map_id, until, Some(f));
+            let one = self.movers_for(world, id, &state, &watch.map_id, until, Some(f));
             let (c, _, _) = earliest_conflict(&watched, &one, &self.params)?;
             // Driving on against this very mover: re-decided now only if the contact comes
             // sooner than it did (the mover braked, stopped, turned in), else at the robot's
@@ -123,11 +123,10 @@ impl Tracker {
             }
             None => {
                 // Reactive: what the schedule shows of it is its path driven at its speed.
-                let (s0, _, _) = project_onto_measured(&watch.path, &watch.arc, state.pose.x, state.pose.y, watch.progress_index);
                 let v = if matches!(watch.hold, Hold::None) { state.speed.max(0.0) } else { 0.0 };
-                let t = crate::predict::Trajectory::along_measured_until(&watch.path, &watch.arc, s0, state.stamp, v, watch.robot.radius_m, f64::INFINITY);
+                let t = crate::predict::Trajectory::along_measured_until(&watch.path, &watch.arc, s_now, state.stamp, v, watch.robot.radius_m, f64::INFINITY);
                 self.schedule.set(id, t, Vec::new(), false, false);
-                self.movers_for(world, id, &watch.map_id, until, None)
+                self.movers_for(world, id, &state, &watch.map_id, until, None)
             }
         };
         if retimed.is_none() && self.proceeding_stands(&watch, &watched, &movers) {

@@ -253,9 +253,9 @@ impl Tracker {
     /// map, and the tracked robots it yields to, predicted along their plans (and a robot
     /// that yields to it but backs away from it near by, [`BACK_OFF_RANGE_M`], or drives
     /// ahead of it in its lane, [`Tracker::leads`]; one that holds, braking to rest), and
-    /// the robots that follow no plan it watches ([`unwatched_robots`]). With a `focus`, only
-    /// that one mover.
-    pub(crate) fn movers_for(&self, world: &dyn WorldView, id: &str, map_id: &str, until: f64, focus: Option<Focus<'_>>) -> Vec<Mover> {
+    /// the robots that follow no plan it watches ([`unwatched_robots`]). `me` is the robot's
+    /// state being examined. With a `focus`, only that one mover.
+    pub(crate) fn movers_for(&self, world: &dyn WorldView, id: &str, me: &RobotState, map_id: &str, until: f64, focus: Option<Focus<'_>>) -> Vec<Mover> {
         let obstacles = match focus {
             Some(Focus::Obstacle(f)) => world.obstacle(map_id, f).map(|o| vec![(f.to_string(), o)]).unwrap_or_default(),
             Some(Focus::Robot(_)) => Vec::new(),
@@ -270,7 +270,6 @@ impl Tracker {
             Some(Focus::Robot(f)) => world.tracked_plan(f).into_iter().collect(),
             None => world.tracked_plans(),
         };
-        let me = world.robot_state(id);
         for plan in others {
             let other = &plan.robot_id;
             if other.as_str() == id || plan.map_id != map_id {
@@ -281,7 +280,7 @@ impl Tracker {
                 movers.push(m);
                 continue;
             }
-            let backing_off = || plan.backs_off_from.iter().any(|b| b == id) && me.as_ref().is_some_and(|me| within_back_off_range(me, &st));
+            let backing_off = || plan.backs_off_from.iter().any(|b| b == id) && within_back_off_range(me, &st);
             if yields_to(other, id) && !backing_off() {
                 // A robot that yields to this one keeps out of its way and is not predicted
                 // while it drives. One that holds still (waiting, or stopped for want of
@@ -300,7 +299,7 @@ impl Tracker {
                 // One that drives ahead of it in its lane is followed, predicted along its
                 // plan below: ignored, a slower one ahead was caught up with to a few
                 // centimetres, and driven into when it braked (`fleet-large`).
-                if !me.as_ref().is_some_and(|me| self.leads(id, me, &st, nomopp_proto::msg::RobotParams::radius_m(&plan.robot))) {
+                if !self.leads(id, me, &st, nomopp_proto::msg::RobotParams::radius_m(&plan.robot)) {
                     continue;
                 }
             }
