@@ -63,38 +63,47 @@ const SUMMARY_EVERY_S: f64 = 0.1;
 /// readers want the current one.
 #[derive(Debug, Default)]
 struct ScheduleOutbox {
-    waiting: std::sync::Mutex<(std::collections::BTreeMap<String, Schedule>, bool)>,
+    state: std::sync::Mutex<Outgoing>,
     ready: std::sync::Condvar,
 }
 
+/// What a [`ScheduleOutbox`] holds.
+#[derive(Debug, Default)]
+struct Outgoing {
+    /// The newest unsent schedule of each map.
+    waiting: std::collections::BTreeMap<String, Schedule>,
+    /// No more come.
+    closed: bool,
+}
+
 impl ScheduleOutbox {
-    fn lock(&self) -> std::sync::MutexGuard<'_, (std::collections::BTreeMap<String, Schedule>, bool)> {
-        self.waiting.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    fn lock(&self) -> std::sync::MutexGuard<'_, Outgoing> {
+        self.state.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
     /// Leaves `schedule` to be sent, in place of an unsent one of its map.
     fn leave(&self, schedule: Schedule) {
-        self.lock().0.insert(schedule.map_id.clone(), schedule);
+        self.lock().waiting.insert(schedule.map_id.clone(), schedule);
         self.ready.notify_one();
     }
 
     /// No more schedules come: the sender sends what waits and ends.
     fn close(&self) {
-        self.lock().1 = true;
+        self.lock().closed = true;
         self.ready.notify_one();
     }
 
     /// The schedules waiting, once there is one; `None` once closed and empty.
     fn take(&self) -> Option<Vec<Schedule>> {
-        let mut w = self.lock();
+        let mut o = self.lock();
         loop {
-            if !w.0.is_empty() {
-                return Some(std::mem::take(&mut w.0).into_values().collect());
+            if !o.waiting.is_empty() {
+                return Some(std::mem::take(&mut o.waiting).into_values().collect());
             }
-            if w.1 {
+            if o.closed {
                 return None;
             }
-            w = self.ready.wait(w).unwrap_or_else(std::sync::PoisonError::into_inner);
+            o = self.ready.wait(o).unwrap_or_else(std::sync::PoisonError::into_inner);
         }
     }
 }
